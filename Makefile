@@ -1,0 +1,54 @@
+# sts_repro: every stage is `python -m pipelines.<stage>` with Hydra overrides in ARGS.
+#   make reproduce                      # reference -> train -> evaluate -> sweep -> report
+#   make evaluate ARGS="controller=pid controller.kp.hip=250"
+PYTHON_BOOT ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+ARGS ?=
+RRD ?= artifacts/rerun/evaluate.rrd
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: reproduce reference train evaluate sweep report bench view test lint clean
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON_BOOT) >/dev/null 2>&1 || { echo "error: $(PYTHON_BOOT) not found (set PYTHON_BOOT=...)"; exit 1; }
+	test -x $(PY) || $(PYTHON_BOOT) -m venv $(VENV)
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+reference: $(STAMP)
+	$(PY) -m pipelines.reference $(ARGS)
+
+train: $(STAMP)
+	$(PY) -m pipelines.train $(ARGS)
+
+evaluate: $(STAMP)
+	$(PY) -m pipelines.evaluate $(ARGS)
+
+sweep: $(STAMP)
+	$(PY) -m pipelines.sweep $(ARGS)
+
+report: $(STAMP)
+	$(PY) -m pipelines.report $(ARGS)
+
+bench: $(STAMP)
+	$(PY) -m pipelines.bench $(ARGS)
+
+reproduce: $(STAMP)
+	$(PY) -m pipelines.reproduce $(ARGS)
+
+view: $(STAMP)
+	$(VENV)/bin/rerun $(RRD)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+clean:
+	find artifacts -mindepth 1 ! -name README.md -exec rm -rf {} +
+	rm -rf outputs multirun .pytest_cache .ruff_cache

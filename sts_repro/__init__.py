@@ -1,0 +1,1 @@
+"""sts_repro: a reproducible sit-to-stand exoskeleton control pipeline (MuJoCo, dm-control, TorchRL)."""
