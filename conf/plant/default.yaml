@@ -1,0 +1,64 @@
+# The human + exoskeleton plant. Every number's source is in sts_repro/model/README.md.
+subject:
+  # Human plus exoskeleton, as the paper's "total mass of approximately 75 kg". The human's
+  # segment masses are (mass_kg - exoskeleton mass) x Winter's fractions.
+  mass_kg: 75.0
+  height_m: 1.75
+
+# Winter, Biomechanics and Motor Control of Human Movement (4th ed., 2009), Table 4.1:
+# segment mass / body mass, length / height, COM from the proximal joint / length,
+# radius of gyration about the COM / length.
+segments:
+  hat: {mass_fraction: 0.678, length_fraction: 0.288, com_fraction: 0.626, gyration_fraction: 0.496}
+  thigh: {mass_fraction: 0.100, length_fraction: 0.245, com_fraction: 0.433, gyration_fraction: 0.323}
+  shank: {mass_fraction: 0.0465, length_fraction: 0.246, com_fraction: 0.433, gyration_fraction: 0.302}
+  foot: {mass_fraction: 0.0145, length_fraction: 0.152, com_fraction: 0.50, gyration_fraction: 0.475}
+
+geometry:
+  hip_separation_fraction: 0.10   # distance between hip joint centres / height
+  ankle_height_fraction: 0.039    # Winter's ankle height / height
+  heel_fraction: 0.20             # part of the foot length behind the ankle
+  thigh_radius_m: 0.07
+  shank_radius_m: 0.05
+  trunk_radius_m: 0.14
+  seat_contact_radius_m: 0.07     # buttock/thigh contact sphere under each hip
+  seat_contact_offset_m: 0.0      # its centre, from the hip along the thigh: under the hip, where the ischial tuberosities bear
+  exo_lateral_offset_m: 0.07      # exoskeleton links ride on the outside of each segment
+
+# The paper's Table 1 (mass kg, COM m in the link's CAD frame, principal moments g m^2).
+# "segment" is the body the link rides; "origin" its CAD origin on that body; the CAD y
+# axis is taken along the segment away from that joint (the paper gives no frames).
+exoskeleton:
+  backboard: {link: L1, segment: hat, origin: pelvis, bilateral: false, mass_kg: 0.3575, com_m: [0, 0.010, 0.086], inertia_gm2: [1.655, 10.700, 9.067]}
+  hip_rotation_bracket: {link: L2, segment: hat, origin: hip, bilateral: true, mass_kg: 0.1823, com_m: [0, 0.059, 0], inertia_gm2: [0.1245, 0.0964, 0.1257]}
+  hip_flex_connector: {link: L3, segment: hip_yoke, origin: hip, bilateral: true, mass_kg: 0.0537, com_m: [0.003, 0.011, 0.003], inertia_gm2: [0.0801, 0.0289, 0.0517]}
+  hip_joint_connector: {link: L4, segment: thigh, origin: hip, bilateral: true, mass_kg: 0.0682, com_m: [0.003, 0.030, 0.007], inertia_gm2: [0.1851, 0.034, 0.1517]}
+  thigh_link: {link: L5, segment: thigh, origin: hip, bilateral: true, mass_kg: 0.4594, com_m: [0, 0.1475, 0], inertia_gm2: [3.358, 0.1241, 3.357]}
+  knee_joint_connector: {link: L6, segment: shank, origin: knee, bilateral: true, mass_kg: 0.0682, com_m: [0.003, 0.030, 0.0067], inertia_gm2: [0.1851, 0.0340, 0.1517]}
+  shank_link: {link: L7, segment: shank, origin: knee, bilateral: true, mass_kg: 0.3474, com_m: [0, 0.1125, 0], inertia_gm2: [1.510, 0.0942, 1.508]}
+  ankle_joint_connector: {link: L8, segment: shank, origin: ankle, bilateral: true, mass_kg: 0.0682, com_m: [0.003, 0.031, 0.0068], inertia_gm2: [0.1851, 0.034, 0.1517]}
+  foot: {link: L9, segment: foot, origin: ankle, bilateral: true, mass_kg: 0.3656, com_m: [0.046, 0.064, -0.05], inertia_gm2: [1.455, 1.624, 0.6283]}
+
+joints:
+  damping_nms_per_rad: 0.5        # all hinges: numerical/tissue damping
+  armature_kgm2: 0.01
+  hip_rotation_stiffness_nm_per_rad: 50.0   # passive, not actuated (paper Sec. 2.1)
+  hip_rotation_damping_nms_per_rad: 5.0
+  range_deg:
+    hip: [-30, 130]
+    knee: [-5, 140]
+    ankle: [-40, 40]
+    hip_rotation: [-30, 30]
+
+# Symmetric actuator limits per joint type (tau_min = -tau_max). The paper gives none.
+torque_limit_nm: {hip: 200.0, knee: 200.0, ankle: 120.0}
+
+postures_deg:
+  seated: {hip: 80.0, knee: 90.0, ankle: 7.0}
+  standing: {hip: 0.0, knee: 0.0, ankle: 0.0}
+
+physics:
+  timestep_s: 0.001
+  # MuJoCo's default weld solref let the second foot slip 1-3 mm under load; this keeps
+  # it under 0.2 mm (DESIGN.md).
+  weld_solref: [0.004, 1.0]

@@ -1,0 +1,500 @@
+"""The MJCF model of the human wearing the bilateral exoskeleton, built with dm_control.mjcf.
+
+Frames: x forward, y to the subject's left, z up. The kinematic tree starts at the left
+foot, fixed to the world, and climbs the left leg to the trunk (HAT: head, arms, trunk),
+then descends the right leg to the right foot, which a weld equality holds to the ground.
+The two legs and the pelvis therefore form the closed kinematic loop of the paper.
+
+Every hinge reads in OpenSim's sign convention on both legs (hip flexion, knee flexion,
+ankle dorsiflexion positive): on the left leg the tree runs distal-to-proximal, so its
+hinge axes are the right leg's, negated. ``qpos0`` is the upright standing posture.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+from sts_repro.joints import JOINTS, SIDES, joint_name
+from sts_repro.model.anthropometry import PlantConfigError, Segment, human_segments
+
+# Hinge axes for flexion-positive angles; the left leg's tree is reversed (see module doc).
+_FLEXION_AXIS = {
+    "right": {"hip": (0, -1, 0), "knee": (0, 1, 0), "ankle": (0, -1, 0)},
+    "left": {"hip": (0, 1, 0), "knee": (0, -1, 0), "ankle": (0, 1, 0)},
+}
+_LATERAL = {"right": -1.0, "left": 1.0}
+_SEAT_GROUP = 2  # contype/conaffinity bit shared only by the seat and the thigh contacts
+
+
+def exoskeleton_mass_kg(plant_cfg: Mapping) -> float:
+    """Total exoskeleton mass: bilateral links count twice."""
+    return sum(
+        float(link["mass_kg"]) * (2 if link["bilateral"] else 1)
+        for link in plant_cfg["exoskeleton"].values()
+    )
+
+
+def joint_qpos_order() -> list[str]:
+    """Names of the hinges in ``qpos`` order (the tree order of :func:`build_model`)."""
+    return [
+        "ankle_l",
+        "knee_l",
+        "hip_l",
+        "hip_rotation_l",
+        "hip_rotation_r",
+        "hip_r",
+        "knee_r",
+        "ankle_r",
+    ]
+
+
+def posture_qpos(posture_deg: Mapping) -> np.ndarray:
+    """``qpos`` for a symmetric posture ``{hip, knee, ankle}`` in degrees, hip rotation 0."""
+    angles = {}
+    for side in SIDES:
+        for joint in JOINTS:
+            angles[joint_name(joint, side)] = np.deg2rad(float(posture_deg[joint]))
+    return np.array([angles.get(name, 0.0) for name in joint_qpos_order()])
+
+
+def _segment_inertial(body, segment: Segment, com_pos, long_axis: int, radius_m: float) -> None:
+    diag = [segment.transverse_inertia_kgm2] * 3
+    # Longitudinal moment of a solid cylinder of the segment's radius.
+    diag[long_axis] = 0.5 * segment.mass_kg * radius_m**2
+    body.add("inertial", pos=com_pos, mass=segment.mass_kg, diaginertia=diag)
+
+
+def _add_exo_link(parent, name: str, link_cfg: Mapping, origin, along, lateral_sign: float):
+    """A jointless body carrying one Table 1 link.
+
+    CAD axes are mapped as: x forward, y along the segment (``along``, a unit vector in
+    the parent frame), z outward (lateral); the principal moments follow the same map.
+    """
+    com_cad = np.asarray(link_cfg["com_m"], dtype=float)
+    inertia = np.asarray(link_cfg["inertia_gm2"], dtype=float) * 1e-3
+    along = np.asarray(along, dtype=float)
+    outward = np.array([0.0, lateral_sign, 0.0])
+    com = com_cad[0] * np.array([1.0, 0.0, 0.0]) + com_cad[1] * along + com_cad[2] * outward
+    # Principal moments about body x, y, z: CAD x -> x, CAD z -> y (lateral), CAD y -> the
+    # segment axis, which is vertical (z) or, for the backboard/brackets, lateral (y).
+    if abs(along[2]) > 0.5:
+        diag = [inertia[0], inertia[2], inertia[1]]
+    else:
+        diag = [inertia[0], inertia[1], inertia[2]]
+    body = parent.add("body", name=f"exo_{name}", pos=origin)
+    body.add("inertial", pos=com, mass=float(link_cfg["mass_kg"]), diaginertia=diag)
+    body.add(
+        "geom",
+        name=f"exo_{name}_geom",
+        type="box",
+        size=[0.012, 0.012, 0.012],
+        pos=com,
+        rgba=[0.75, 0.75, 0.8, 1],
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+    return body
+
+
+def _capsule(body, name: str, start, end, radius: float, rgba) -> None:
+    body.add(
+        "geom",
+        name=name,
+        type="capsule",
+        fromto=list(start) + list(end),
+        size=[radius],
+        rgba=rgba,
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+
+
+def _exo_links_on(plant_cfg: Mapping, segment: str, side: str | None) -> list[tuple[str, Mapping]]:
+    links = []
+    for name, link in plant_cfg["exoskeleton"].items():
+        if link["segment"] != segment:
+            continue
+        if side is not None and not link["bilateral"]:
+            continue
+        if side is None and link["bilateral"]:
+            continue
+        links.append((name if side is None else f"{name}_{side[0]}", link))
+    return links
+
+
+def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
+    """Build the MJCF model of the plant.
+
+    Parameters
+    ----------
+    plant_cfg : the ``plant`` config node (``conf/plant/default.yaml``).
+
+    Returns
+    -------
+    The MJCF root, with keyframes ``seated`` and ``standing``, a seat whose top touches
+    the thigh contact spheres in the seated keyframe, and a ``side`` camera.
+    """
+    for key in ("subject", "segments", "geometry", "exoskeleton", "joints", "torque_limit_nm"):
+        if key not in plant_cfg:
+            raise PlantConfigError(f"plant.{key} is missing")
+    exo_mass = exoskeleton_mass_kg(plant_cfg)
+    total_mass = float(plant_cfg["subject"]["mass_kg"])
+    height = float(plant_cfg["subject"]["height_m"])
+    seg = human_segments(plant_cfg["segments"], total_mass - exo_mass, height)
+    geo = plant_cfg["geometry"]
+    jcfg = plant_cfg["joints"]
+    timestep = float(plant_cfg["physics"]["timestep_s"])
+    if not 0 < timestep <= 0.01:
+        raise PlantConfigError(f"plant.physics.timestep_s must be in (0, 0.01] s, got {timestep}")
+
+    hip_half = 0.5 * float(geo["hip_separation_fraction"]) * height
+    ankle_h = float(geo["ankle_height_fraction"]) * height
+    foot_len = seg["foot"].length_m
+    heel = float(geo["heel_fraction"]) * foot_len
+    lat_exo = float(geo["exo_lateral_offset_m"])
+    thigh, shank, hat, foot = seg["thigh"], seg["shank"], seg["hat"], seg["foot"]
+
+    root = mjcf.RootElement(model="sts_exoskeleton")
+    root.compiler.angle = "radian"
+    root.compiler.autolimits = True
+    root.option.timestep = timestep
+    # Euler integrates joint damping implicitly and supports mj_step1/mj_step2, which the
+    # 1 kHz closed loop uses to read M(q) and bias forces at the current state.
+    root.option.integrator = "Euler"
+    root.visual.headlight.ambient = [0.5, 0.5, 0.5]
+    root.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    root.visual.__getattr__("global").offwidth = 1280
+    root.visual.__getattr__("global").offheight = 720
+
+    damping = float(jcfg["damping_nms_per_rad"])
+    armature = float(jcfg["armature_kgm2"])
+    ranges = {k: np.deg2rad(v).tolist() for k, v in jcfg["range_deg"].items()}
+    for key in ("hip", "knee", "ankle", "hip_rotation"):
+        lo, hi = ranges[key]
+        if not lo < hi:
+            raise PlantConfigError(
+                f"plant.joints.range_deg.{key} must be [low, high] with low < high"
+            )
+
+    world = root.worldbody
+    root.asset.add(
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        width=256,
+        height=256,
+        rgb1=[0.82, 0.84, 0.86],
+        rgb2=[0.72, 0.74, 0.76],
+    )
+    root.asset.add("material", name="grid", texture="grid", texrepeat=[8, 8])
+    world.add(
+        "geom",
+        name="floor",
+        type="plane",
+        size=[3, 3, 0.1],
+        material="grid",
+        contype=0,
+        conaffinity=0,
+    )
+    world.add("light", name="key", pos=[0.5, -2.0, 3.0], dir=[-0.2, 0.6, -1.0], diffuse=[0.6] * 3)
+    world.add("camera", name="side", pos=[0.1, -3.2, 0.95], xyaxes=[1, 0, 0, 0, 0, 1], fovy=45)
+
+    def hinge(body, side_or_none, name, axis, range_key, **extra):
+        body.add(
+            "joint",
+            name=name,
+            type="hinge",
+            axis=axis,
+            range=ranges[range_key],
+            damping=extra.pop("damping", damping),
+            armature=armature,
+            **extra,
+        )
+
+    skin = [0.86, 0.68, 0.56, 1]
+    # Left leg, climbing: foot (fixed) -> ankle -> shank -> knee -> thigh -> hip -> HAT.
+    foot_l = world.add("body", name="foot_l", pos=[0, hip_half, 0])
+    foot_l.add(
+        "inertial",
+        pos=[foot_len / 2 - heel, 0, ankle_h / 2],
+        mass=foot.mass_kg,
+        diaginertia=[foot.transverse_inertia_kgm2] * 3,
+    )
+    foot_l.add(
+        "geom",
+        name="foot_l_geom",
+        type="box",
+        size=[foot_len / 2, 0.045, ankle_h / 2],
+        pos=[foot_len / 2 - heel, 0, ankle_h / 2],
+        rgba=skin,
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+    shank_l = foot_l.add("body", name="shank_l", pos=[0, 0, ankle_h])
+    hinge(shank_l, "left", "ankle_l", _FLEXION_AXIS["left"]["ankle"], "ankle")
+    _segment_inertial(
+        shank_l,
+        shank,
+        [0, 0, shank.length_m - shank.com_from_proximal_m],
+        2,
+        float(geo["shank_radius_m"]),
+    )
+    _capsule(
+        shank_l,
+        "shank_l_geom",
+        [0, 0, 0],
+        [0, 0, shank.length_m],
+        float(geo["shank_radius_m"]),
+        skin,
+    )
+    thigh_l = shank_l.add("body", name="thigh_l", pos=[0, 0, shank.length_m])
+    hinge(thigh_l, "left", "knee_l", _FLEXION_AXIS["left"]["knee"], "knee")
+    _segment_inertial(
+        thigh_l,
+        thigh,
+        [0, 0, thigh.length_m - thigh.com_from_proximal_m],
+        2,
+        float(geo["thigh_radius_m"]),
+    )
+    _capsule(
+        thigh_l,
+        "thigh_l_geom",
+        [0, 0, 0],
+        [0, 0, thigh.length_m],
+        float(geo["thigh_radius_m"]),
+        skin,
+    )
+    yoke_l = thigh_l.add("body", name="hip_yoke_l", pos=[0, 0, thigh.length_m])
+    hinge(yoke_l, "left", "hip_l", _FLEXION_AXIS["left"]["hip"], "hip")
+    hat_body = yoke_l.add("body", name="hat", pos=[0, 0, 0])
+    hinge(
+        hat_body,
+        None,
+        "hip_rotation_l",
+        [0, 0, 1],
+        "hip_rotation",
+        stiffness=float(jcfg["hip_rotation_stiffness_nm_per_rad"]),
+        damping=float(jcfg["hip_rotation_damping_nms_per_rad"]),
+    )
+    trunk_r = float(geo["trunk_radius_m"])
+    _segment_inertial(hat_body, hat, [0, -hip_half, hat.com_from_proximal_m], 2, trunk_r)
+    _capsule(hat_body, "pelvis_geom", [0, 0, 0], [0, -2 * hip_half, 0], 0.06, skin)
+    _capsule(
+        hat_body,
+        "trunk_geom",
+        [0, -hip_half, 0.08],
+        [0, -hip_half, hat.length_m - 0.05],
+        trunk_r,
+        skin,
+    )
+    hat_body.add(
+        "geom",
+        name="head_geom",
+        type="sphere",
+        size=[0.1],
+        pos=[0, -hip_half, hat.length_m + 0.12],
+        rgba=skin,
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+
+    # Right leg, descending: HAT -> hip rotation -> hip -> thigh -> knee -> shank -> ankle -> foot.
+    yoke_r = hat_body.add("body", name="hip_yoke_r", pos=[0, -2 * hip_half, 0])
+    hinge(
+        yoke_r,
+        None,
+        "hip_rotation_r",
+        [0, 0, 1],
+        "hip_rotation",
+        stiffness=float(jcfg["hip_rotation_stiffness_nm_per_rad"]),
+        damping=float(jcfg["hip_rotation_damping_nms_per_rad"]),
+    )
+    thigh_r = yoke_r.add("body", name="thigh_r", pos=[0, 0, 0])
+    hinge(thigh_r, "right", "hip_r", _FLEXION_AXIS["right"]["hip"], "hip")
+    _segment_inertial(
+        thigh_r, thigh, [0, 0, -thigh.com_from_proximal_m], 2, float(geo["thigh_radius_m"])
+    )
+    _capsule(
+        thigh_r,
+        "thigh_r_geom",
+        [0, 0, 0],
+        [0, 0, -thigh.length_m],
+        float(geo["thigh_radius_m"]),
+        skin,
+    )
+    shank_r = thigh_r.add("body", name="shank_r", pos=[0, 0, -thigh.length_m])
+    hinge(shank_r, "right", "knee_r", _FLEXION_AXIS["right"]["knee"], "knee")
+    _segment_inertial(
+        shank_r, shank, [0, 0, -shank.com_from_proximal_m], 2, float(geo["shank_radius_m"])
+    )
+    _capsule(
+        shank_r,
+        "shank_r_geom",
+        [0, 0, 0],
+        [0, 0, -shank.length_m],
+        float(geo["shank_radius_m"]),
+        skin,
+    )
+    foot_r = shank_r.add("body", name="foot_r", pos=[0, 0, -shank.length_m])
+    hinge(foot_r, "right", "ankle_r", _FLEXION_AXIS["right"]["ankle"], "ankle")
+    foot_r.add(
+        "inertial",
+        pos=[foot_len / 2 - heel, 0, -ankle_h / 2],
+        mass=foot.mass_kg,
+        diaginertia=[foot.transverse_inertia_kgm2] * 3,
+    )
+    foot_r.add(
+        "geom",
+        name="foot_r_geom",
+        type="box",
+        size=[foot_len / 2, 0.045, ankle_h / 2],
+        pos=[foot_len / 2 - heel, 0, -ankle_h / 2],
+        rgba=skin,
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+
+    # Seat contacts: one sphere under each hip, on the thigh. Only they touch the seat.
+    contact_r = float(geo["seat_contact_radius_m"])
+    contact_off = float(geo["seat_contact_offset_m"])
+    for body, sign in ((thigh_l, 1.0), (thigh_r, -1.0)):
+        # Left thigh frame sits at the knee (+z to the hip); right thigh frame at the hip.
+        z = thigh.length_m - contact_off if sign > 0 else -contact_off
+        body.add(
+            "geom",
+            name=f"seat_contact_{body.name[-1]}",
+            type="sphere",
+            size=[contact_r],
+            pos=[0, 0, z],
+            rgba=[0.5, 0.3, 0.3, 0.3],
+            contype=_SEAT_GROUP,
+            conaffinity=0,
+            condim=3,
+            mass=0,
+        )
+
+    # Exoskeleton links (Table 1), each a jointless body on the segment it rides.
+    up, down = (0, 0, 1), (0, 0, -1)
+    for name, link in _exo_links_on(plant_cfg, "hat", None):
+        # Backboard: CAD y up the trunk, CAD z behind the back.
+        body = hat_body.add("body", name=f"exo_{name}", pos=[0, -hip_half, 0])
+        com = np.asarray(link["com_m"], dtype=float)
+        inertia = np.asarray(link["inertia_gm2"], dtype=float) * 1e-3
+        body.add(
+            "inertial",
+            pos=[-com[2] - trunk_r, com[0], com[1] + 0.1],
+            mass=float(link["mass_kg"]),
+            diaginertia=[inertia[2], inertia[0], inertia[1]],
+        )
+        body.add(
+            "geom",
+            name=f"exo_{name}_geom",
+            type="box",
+            size=[0.01, 0.12, 0.19],
+            pos=[-trunk_r - 0.02, 0, 0.25],
+            rgba=[0.75, 0.75, 0.8, 1],
+            contype=0,
+            conaffinity=0,
+            mass=0,
+        )
+    for side, yoke, thigh_b, shank_b, foot_b in (
+        ("left", yoke_l, thigh_l, shank_l, foot_l),
+        ("right", yoke_r, thigh_r, shank_r, foot_r),
+    ):
+        sign = _LATERAL[side]
+        out = [0, sign * lat_exo, 0]
+        hip_on_hat = [0, 0 if side == "left" else -2 * hip_half, 0]
+        climbing = side == "left"  # left frames sit at the distal joint, right at the proximal
+        hip_on_thigh = [0, out[1], thigh.length_m if climbing else 0]
+        knee_on_shank = [0, out[1], shank.length_m if climbing else 0]
+        ankle_on_shank = [0, out[1], 0 if climbing else -shank.length_m]
+        thigh_down = down
+        for name, link in _exo_links_on(plant_cfg, "hat", side):
+            _add_exo_link(
+                hat_body, name, link, [0, hip_on_hat[1] + sign * lat_exo, 0], (0, sign, 0), sign
+            )
+        for name, link in _exo_links_on(plant_cfg, "hip_yoke", side):
+            _add_exo_link(yoke, name, link, out, thigh_down, sign)
+        for name, link in _exo_links_on(plant_cfg, "thigh", side):
+            _add_exo_link(thigh_b, name, link, hip_on_thigh, thigh_down, sign)
+        for name, link in _exo_links_on(plant_cfg, "shank", side):
+            if link["origin"] == "ankle":
+                _add_exo_link(shank_b, name, link, ankle_on_shank, up, sign)
+            else:
+                _add_exo_link(shank_b, name, link, knee_on_shank, down, sign)
+        for name, link in _exo_links_on(plant_cfg, "foot", side):
+            foot_origin = [0, out[1], 0]
+            _add_exo_link(foot_b, name, link, foot_origin, (0, 0, -1), sign)
+
+    # Actuators named after their joints, with joint-specific symmetric limits.
+    limits = plant_cfg["torque_limit_nm"]
+    for side in SIDES:
+        for joint in JOINTS:
+            limit = float(limits[joint])
+            if not np.isfinite(limit) or limit <= 0:
+                raise PlantConfigError(
+                    f"plant.torque_limit_nm.{joint} must be positive (tau_min = -tau_max), "
+                    f"got {limit}"
+                )
+            name = joint_name(joint, side)
+            root.actuator.add(
+                "motor",
+                name=name,
+                joint=name,
+                gear=[1],
+                ctrlrange=[-limit, limit],
+                ctrllimited=True,
+            )
+
+    # The closed loop: the right foot held where it stands in qpos0 (standing).
+    root.equality.add(
+        "weld",
+        name="right_foot_on_ground",
+        body1="foot_r",
+        solref=list(plant_cfg["physics"]["weld_solref"]),
+    )
+
+    _place_seat(root, plant_cfg)
+    for key in ("seated", "standing"):
+        root.keyframe.add("key", name=key, qpos=posture_qpos(plant_cfg["postures_deg"][key]))
+    return root
+
+
+def _place_seat(root: mjcf.RootElement, plant_cfg: Mapping) -> None:
+    """Add the seat so that its top touches the thigh contacts in the seated posture."""
+    physics = mjcf.Physics.from_mjcf_model(root)
+    physics.data.qpos[:] = posture_qpos(plant_cfg["postures_deg"]["seated"])
+    mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+    geom_ids = [physics.model.name2id(f"seat_contact_{s}", "geom") for s in ("l", "r")]
+    centres = physics.data.geom_xpos[geom_ids]
+    radius = float(plant_cfg["geometry"]["seat_contact_radius_m"])
+    top_z = float(centres[:, 2].min() - radius)
+    hip_x = float(physics.named.data.xpos["hip_yoke_l"][0])
+    contact_x = float(centres[:, 0].mean())
+    if top_z <= 0.05:
+        raise PlantConfigError(
+            f"plant.postures_deg.seated puts the seat top at {top_z:.3f} m: not a seated posture"
+        )
+    back, front = hip_x - 0.15, contact_x + 0.15
+    root.worldbody.add(
+        "geom",
+        name="seat",
+        type="box",
+        size=[(front - back) / 2, 0.25, top_z / 2],
+        pos=[(front + back) / 2, 0, top_z / 2],
+        rgba=[0.45, 0.33, 0.22, 1],
+        contype=0,
+        conaffinity=_SEAT_GROUP,
+        condim=3,
+        friction=[1.0, 0.005, 0.0001],
+    )

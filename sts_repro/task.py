@@ -1,0 +1,445 @@
+"""The sit-to-stand task: a dm-control Physics with named accessors, the 1 kHz closed
+loop that runs a low-level controller at the physics rate, and the ``SitToStand`` Task.
+
+One code path serves evaluation, the disturbance sweep and the RL environment: a
+``dm_control.rl.control.Environment`` whose physics steps through :class:`ClosedLoop`.
+dm-control's own substepping (``n_sub_steps``) runs in C with ``ctrl`` and
+``qfrc_applied`` frozen, so :meth:`SitToStandPhysics.step` hands each tick to the loop.
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_env import specs
+
+from sts_repro.controllers.base import Controller
+from sts_repro.joints import ACTUATED_JOINTS, JOINTS, SIDES, joint_name
+from sts_repro.model.anthropometry import PlantConfigError
+from sts_repro.model.builder import build_model
+from sts_repro.reference.trajectory import Reference
+
+
+class SitToStandPhysics(dm_mujoco.Physics):
+    """Physics of the human-exoskeleton plant with accessors named after what they hold.
+
+    All per-joint accessors return ``(2, 3)`` arrays: sides (right, left) x joints
+    (hip, knee, ankle), in OpenSim's sign convention.
+    """
+
+    closed_loop: ClosedLoop | None = None
+
+    @classmethod
+    def from_config(cls, plant_cfg: Mapping) -> SitToStandPhysics:
+        """Build the MJCF model from the ``plant`` config node and compile it."""
+        root = build_model(plant_cfg)
+        physics = cls.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+        physics._plant_cfg = plant_cfg
+        physics._index()
+        return physics
+
+    def _index(self) -> None:
+        m = self.model
+        jids = [m.name2id(name, "joint") for name in ACTUATED_JOINTS]
+        self.qpos_index = np.array([m.jnt_qposadr[j] for j in jids]).reshape(2, 3)
+        self.dof_index = np.array([m.jnt_dofadr[j] for j in jids]).reshape(2, 3)
+        self.actuator_index = np.array(
+            [m.name2id(name, "actuator") for name in ACTUATED_JOINTS]
+        ).reshape(2, 3)
+        self._limits = m.actuator_ctrlrange[self.actuator_index[0], 1].copy()
+        self._seat_geom = m.name2id("seat", "geom")
+        self._foot_r_body = m.name2id("foot_r", "body")
+        self._foot_r_site = self._standing_foot_position()
+        self._mass_matrix = np.zeros((m.nv, m.nv))
+        # Symmetric motion: both legs' hinges of a type move together, hip rotation still.
+        self._symmetric_map = np.zeros((m.nv, 3))
+        for side in range(2):
+            for joint in range(3):
+                self._symmetric_map[self.dof_index[side, joint], joint] = 1.0
+        self._contact_force = np.zeros(6)
+        foot_geom = m.name2id("foot_l_geom", "geom")
+        half_length = m.geom_size[foot_geom, 0]
+        centre = m.geom_pos[foot_geom, 0] + m.body_pos[m.name2id("foot_l", "body"), 0]
+        self._support_x = (float(centre - half_length), float(centre + half_length))
+
+    def _standing_foot_position(self) -> np.ndarray:
+        data = mujoco.MjData(self.model.ptr)
+        mujoco.mj_kinematics(self.model.ptr, data)
+        return data.xpos[self._foot_r_body].copy()
+
+    # -- state ------------------------------------------------------------------------
+    def joint_angles(self) -> np.ndarray:
+        """Hip flexion, knee flexion, ankle dorsiflexion per side, rad, ``(2, 3)``."""
+        return self.data.qpos[self.qpos_index]
+
+    def joint_velocities(self) -> np.ndarray:
+        """Joint angular velocities, rad/s, ``(2, 3)``."""
+        return self.data.qvel[self.dof_index]
+
+    def applied_torque(self) -> np.ndarray:
+        """Actuator torques of the last step (after the actuator limits), Nm, ``(2, 3)``."""
+        return self.data.actuator_force[self.actuator_index]
+
+    def torque_limits_nm(self) -> np.ndarray:
+        """Symmetric actuator limits ``tau_max`` per joint type (``tau_min = -tau_max``)."""
+        return self._limits.copy()
+
+    def center_of_mass(self) -> np.ndarray:
+        """Whole-body centre of mass in the world frame, m."""
+        return self.data.subtree_com[0].copy()
+
+    def support_x_range(self) -> tuple[float, float]:
+        """World x of the heel and toe of the feet (the base of support), m."""
+        return self._support_x
+
+    def seat_force_n(self) -> float:
+        """Normal force the seat carries, N (0 after seat-off)."""
+        total = 0.0
+        d = self.data
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            if self._seat_geom in (contact.geom1, contact.geom2):
+                mujoco.mj_contactForce(self.model.ptr, d.ptr, i, self._contact_force)
+                total += self._contact_force[0]
+        return float(total)
+
+    def weld_slip_m(self) -> float:
+        """Distance of the welded right foot from where it stands in ``qpos0``, m."""
+        return float(np.linalg.norm(self.data.xpos[self._foot_r_body] - self._foot_r_site))
+
+    def set_posture(self, q3: np.ndarray) -> None:
+        """Put both legs at the symmetric posture ``q3`` = (hip, knee, ankle) rad, at rest."""
+        q3 = np.asarray(q3, dtype=float)
+        self.data.qpos[:] = 0.0
+        self.data.qvel[:] = 0.0
+        self.data.qpos[self.qpos_index] = q3[None, :]
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+    def reset_to_keyframe(self, name: str) -> None:
+        """Reset time, state and solver warm-start to a keyframe (``seated``, ``standing``)."""
+        key = self.model.name2id(name, "key")
+        mujoco.mj_resetDataKeyframe(self.model.ptr, self.data.ptr, key)
+        self.data.qacc_warmstart[:] = 0.0
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+    # -- model terms for the model-based controllers -----------------------------------
+    def closed_loop_dynamics(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-side model of the symmetric closed loop at the current state.
+
+        With ``P`` the ``(nv, 3)`` map from a symmetric joint motion to all dofs (both
+        legs' hinges of a type together, hip rotation still), the tree's ``M(q)`` and
+        bias forces ``c(q, qd) = C qd + G`` (less the passive joint forces) reduce to
+        ``M_s = P^T M P`` and ``b_s = P^T c``. The weld does no work along symmetric motion, so the two legs
+        together need ``M_s a + b_s``; each leg supplies half:
+
+        .. math:: \\tau = \\tfrac{1}{2} (M_s a + b_s)
+
+        Seat contact forces are not part of the model. Uses ``qM``, ``qfrc_bias`` and
+        ``qfrc_passive`` as last computed (``mj_step1`` or ``mj_forward``).
+
+        Returns
+        -------
+        M : (3, 3) kg m^2, b : (3,) Nm.
+        """
+        mujoco.mj_fullM(self.model.ptr, self.data.ptr, self._mass_matrix)
+        p = self._symmetric_map
+        bias = self.data.qfrc_bias - self.data.qfrc_passive
+        return 0.5 * (p.T @ self._mass_matrix @ p), 0.5 * (p.T @ bias)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics ticks, through the closed loop when one is attached."""
+        if self.closed_loop is None:
+            super().step(nstep)
+        else:
+            self.closed_loop.run(nstep)
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A constant external joint torque over a time window (the paper's Sec. 4.4).
+
+    Positive ``magnitude_nm`` acts in the joint's positive (flexion / dorsiflexion)
+    direction, through ``qfrc_applied``.
+    """
+
+    joint: str
+    magnitude_nm: float
+    start_s: float = 5.0
+    duration_s: float = 1.0
+    sides: tuple[str, ...] = SIDES
+
+    def __post_init__(self) -> None:
+        if self.joint not in JOINTS:
+            raise ValueError(
+                f"disturbance.joint: unknown joint {self.joint!r}; expected one of "
+                f"{', '.join(JOINTS)}"
+            )
+        for side in self.sides:
+            if side not in SIDES:
+                raise ValueError(f"disturbance.sides: unknown side {side!r}")
+        if self.duration_s <= 0 or self.start_s < 0:
+            raise ValueError("disturbance: start_s must be >= 0 and duration_s > 0")
+
+    def check_within(self, duration_s: float) -> None:
+        """Refuse a window that does not lie inside an episode of ``duration_s``."""
+        if self.start_s + self.duration_s > duration_s + 1e-9:
+            raise ValueError(
+                f"disturbance window [{self.start_s}, {self.start_s + self.duration_s}] s lies "
+                f"outside the {duration_s} s episode"
+            )
+
+
+class ClosedLoop:
+    """Runs a :class:`~sts_repro.controllers.base.Controller` at every physics tick.
+
+    Each tick: ``mj_step1`` (positions, velocities, ``M(q)``, bias forces at the current
+    state), the controller's torque from time, state and the reference sample, the
+    actuator limits, the disturbance in ``qfrc_applied``, then ``mj_step2``. The run
+    stops as diverged when the state becomes non-finite or a tracking error exceeds
+    ``error_bound_rad``.
+
+    With ``record=True`` every tick's time, joint angles, torques and ``qpos`` are kept
+    in preallocated arrays (see :meth:`log`).
+    """
+
+    def __init__(
+        self,
+        physics: SitToStandPhysics,
+        controller: Controller,
+        reference: Reference,
+        disturbance: Disturbance | None = None,
+        error_bound_rad: float = np.deg2rad(30.0),
+        record: bool = True,
+    ) -> None:
+        if abs(reference.dt_s - physics.timestep()) > 1e-9:
+            raise ValueError(
+                f"reference sampled every {reference.dt_s} s but the physics steps "
+                f"{physics.timestep()} s: resample the reference at the physics rate"
+            )
+        if disturbance is not None:
+            disturbance.check_within(reference.duration_s)
+        if not error_bound_rad > 0:
+            raise ValueError(f"error bound must be positive, got {error_bound_rad}")
+        self.physics = physics
+        self.controller = controller
+        self.reference = reference
+        self.disturbance = disturbance
+        self.error_bound_rad = float(error_bound_rad)
+        self.record = record
+        n = len(reference)
+        self.n_ticks = n - 1  # ticks from t[0] to t[-1]
+        self._limits = physics.torque_limits_nm()
+        self._m = physics.model.ptr
+        self._d = physics.data.ptr
+        self._qpos_index = physics.qpos_index
+        self._dof_index = physics.dof_index
+        self._actuator_index = physics.actuator_index.ravel()
+        self._tau = np.zeros((2, 3))
+        if disturbance is not None:
+            sides = [SIDES.index(s) for s in disturbance.sides]
+            self._disturbance_dofs = physics.dof_index[sides, JOINTS.index(disturbance.joint)]
+            self._disturbance_ticks = (
+                round(disturbance.start_s / reference.dt_s),
+                round((disturbance.start_s + disturbance.duration_s) / reference.dt_s),
+            )
+        if record:
+            nq = physics.model.nq
+            self._time = np.zeros(n)
+            self._q = np.zeros((n, 2, 3))
+            self._qd = np.zeros((n, 2, 3))
+            self._torque = np.zeros((n, 2, 3))
+            self._qpos = np.zeros((n, nq))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode at tick 0 (the physics must already be at its initial state)."""
+        self.tick = 0
+        self.diverged = False
+        self.diverged_time_s: float | None = None
+        self.last_torque = np.zeros((2, 3))
+        self.controller.reset()
+        if self.record:
+            self._store(0)
+
+    @property
+    def done(self) -> bool:
+        return self.diverged or self.tick >= self.n_ticks
+
+    @property
+    def time_s(self) -> float:
+        return float(self.reference.t[self.tick])
+
+    def run(self, n_ticks: int) -> None:
+        """Advance up to ``n_ticks`` ticks; stops early at the end or on divergence."""
+        m, d = self._m, self._d
+        ref = self.reference
+        ref_t, ref_q, ref_qd, ref_qdd = ref.t, ref.q, ref.qd, ref.qdd
+        qpos_index, dof_index = self._qpos_index, self._dof_index
+        controller, limits, tau = self.controller, self._limits, self._tau
+        bound = self.error_bound_rad
+        dist = self.disturbance
+        for _ in range(n_ticks):
+            k = self.tick
+            if k >= self.n_ticks or self.diverged:
+                return
+            mujoco.mj_step1(m, d)
+            q = d.qpos[qpos_index]
+            command = controller.torque(
+                ref_t[k], q, d.qvel[dof_index], ref_q[k], ref_qd[k], ref_qdd[k]
+            )
+            np.clip(command, -limits, limits, out=tau)
+            d.ctrl[self._actuator_index] = tau.ravel()
+            if dist is not None:
+                on = self._disturbance_ticks[0] <= k < self._disturbance_ticks[1]
+                d.qfrc_applied[self._disturbance_dofs] = dist.magnitude_nm if on else 0.0
+            mujoco.mj_step2(m, d)
+            self.tick = k + 1
+            self.last_torque = tau
+            if self.record:
+                self._store(k + 1)
+            error = np.abs(d.qpos[qpos_index] - ref_q[k + 1])
+            if not (error.max() <= bound):  # also catches NaN
+                self.diverged = True
+                self.diverged_time_s = float(ref_t[k + 1])
+                return
+
+    def _store(self, k: int) -> None:
+        d = self._d
+        self._time[k] = self.reference.t[k]
+        self._q[k] = d.qpos[self._qpos_index]
+        self._qd[k] = d.qvel[self._dof_index]
+        self._torque[k] = self.last_torque
+        self._qpos[k] = d.qpos
+
+    def log(self) -> dict[str, np.ndarray]:
+        """Recorded arrays up to the current tick: ``t``, ``q``, ``qd``, ``torque``, ``qpos``.
+
+        ``torque[k]`` is the torque applied over the tick that ended at ``t[k]``
+        (``torque[0]`` is zero).
+        """
+        if not self.record:
+            raise RuntimeError("this closed loop was built with record=False")
+        end = self.tick + 1
+        return {
+            "t": self._time[:end].copy(),
+            "q": self._q[:end].copy(),
+            "qd": self._qd[:end].copy(),
+            "torque": self._torque[:end].copy(),
+            "qpos": self._qpos[:end].copy(),
+        }
+
+
+class SitToStand(base.Task):
+    """Track a sit-to-stand reference from the seated keyframe.
+
+    The agent (if any) acts every ``control_timestep_s``; between its actions the
+    low-level controller runs at the physics rate inside :class:`ClosedLoop`. With a
+    controller that accepts a gain schedule (``set_gain_scale``), the action is the
+    ``(3, 3)`` array ``u`` in ``[-1, 1]`` (joint x [k1, k2, K_r]) mapped to gain scales
+    ``1 + 0.5 u`` (the paper's Eqs. 27-29); otherwise the action is empty.
+    """
+
+    def __init__(
+        self,
+        reference: Reference,
+        controller: Controller,
+        disturbance: Disturbance | None = None,
+        error_bound_rad: float = np.deg2rad(30.0),
+        record: bool = True,
+        random=None,
+    ) -> None:
+        super().__init__(random=random)
+        self.reference = reference
+        self.controller = controller
+        self.disturbance = disturbance
+        self.error_bound_rad = error_bound_rad
+        self.record = record
+        self.closed_loop: ClosedLoop | None = None
+        self.schedules_gains = hasattr(controller, "set_gain_scale")
+
+    def initialize_episode(self, physics: SitToStandPhysics) -> None:
+        physics.reset_to_keyframe("seated")
+        if self.closed_loop is None or self.closed_loop.physics is not physics:
+            self.closed_loop = ClosedLoop(
+                physics,
+                self.controller,
+                self.reference,
+                self.disturbance,
+                self.error_bound_rad,
+                self.record,
+            )
+        physics.closed_loop = self.closed_loop
+        self.closed_loop.reset()
+
+    def action_spec(self, physics: SitToStandPhysics) -> specs.BoundedArray:
+        shape = (3, 3) if self.schedules_gains else (0,)
+        return specs.BoundedArray(shape, np.float64, -1.0, 1.0, name="gain_action")
+
+    def before_step(self, action: np.ndarray, physics: SitToStandPhysics) -> None:
+        if self.schedules_gains:
+            from sts_repro.controllers.schedule import gain_scale_from_action
+
+            self.controller.set_gain_scale(gain_scale_from_action(action))
+
+    def get_observation(self, physics: SitToStandPhysics) -> collections.OrderedDict:
+        loop = self.closed_loop
+        k = min(loop.tick, len(self.reference) - 1)
+        obs = collections.OrderedDict()
+        obs["joint_angles"] = physics.joint_angles().copy()
+        obs["joint_velocities"] = physics.joint_velocities().copy()
+        obs["reference_angles"] = self.reference.q[k].copy()
+        obs["reference_velocities"] = self.reference.qd[k].copy()
+        obs["torque"] = np.array(loop.last_torque, copy=True)
+        obs["phase_fraction"] = np.array([k / max(loop.n_ticks, 1)])
+        return obs
+
+    def get_reward(self, physics: SitToStandPhysics) -> float:
+        """Negative mean squared tracking error, rad^2 (the RL env defines its own)."""
+        k = min(self.closed_loop.tick, len(self.reference) - 1)
+        return -float(np.mean((physics.joint_angles() - self.reference.q[k]) ** 2))
+
+    def get_termination(self, physics: SitToStandPhysics) -> float | None:
+        loop = self.closed_loop
+        if loop.diverged:
+            return 0.0
+        if loop.tick >= loop.n_ticks:
+            return 1.0
+        return None
+
+
+def make_environment(
+    physics: SitToStandPhysics,
+    task: SitToStand,
+    control_timestep_s: float = 0.02,
+) -> control.Environment:
+    """A dm-control environment in which the agent acts every ``control_timestep_s``."""
+    ticks = control_timestep_s / physics.timestep()
+    if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
+        raise PlantConfigError(
+            f"the physics timestep {physics.timestep()} s does not divide the agent step "
+            f"{control_timestep_s} s"
+        )
+    return control.Environment(
+        physics,
+        task,
+        n_sub_steps=round(ticks),
+        time_limit=float("inf"),
+        flat_observation=False,
+    )
+
+
+__all__ = [
+    "ClosedLoop",
+    "Disturbance",
+    "SitToStand",
+    "SitToStandPhysics",
+    "joint_name",
+    "make_environment",
+]

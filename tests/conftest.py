@@ -1,0 +1,53 @@
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = ROOT / "conf"
+SHARED_DATA = ROOT.parent / "shared" / "data" / "opensim"
+
+
+@pytest.fixture(scope="session")
+def plant_cfg():
+    return OmegaConf.load(CONF_DIR / "plant" / "default.yaml")
+
+
+@pytest.fixture()
+def physics(plant_cfg):
+    from sts_repro.task import SitToStandPhysics
+
+    return SitToStandPhysics.from_config(plant_cfg)
+
+
+class JointPD:
+    """A stiff joint-space PD used by the plant tests to hold or move the body."""
+
+    name = "joint_pd"
+
+    def __init__(self, kp=3000.0, kd=100.0):
+        self.kp, self.kd = kp, kd
+
+    def reset(self):
+        pass
+
+    def torque(self, time_s, q, qd, q_ref, qd_ref, qdd_ref):
+        return self.kp * (q_ref - q) + self.kd * (qd_ref - qd)
+
+
+@pytest.fixture()
+def joint_pd():
+    return JointPD()
+
+
+def constant_reference(q3, duration_s=2.0, dt_s=0.001):
+    from sts_repro.reference.trajectory import Reference
+
+    n = round(duration_s / dt_s) + 1
+    t = np.arange(n) * dt_s
+    q = np.tile(np.asarray(q3, dtype=float), (n, 1))
+    return Reference(t, q, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, dtype=int))

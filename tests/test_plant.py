@@ -1,0 +1,112 @@
+"""The plant: masses, the seated keyframe on the seat, the closed loop of the weld."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from sts_repro.joints import ACTUATED_JOINTS
+from sts_repro.model import PlantConfigError, exoskeleton_mass_kg
+from sts_repro.reference.trajectory import Reference
+from sts_repro.task import ClosedLoop, SitToStandPhysics
+
+from .conftest import JointPD, constant_reference
+
+
+def test_masses(physics, plant_cfg):
+    assert abs(physics.model.body_mass.sum() - 75.0) < 0.5
+    assert abs(exoskeleton_mass_kg(plant_cfg) - 3.58) < 0.01
+    exo_bodies = {
+        physics.model.id2name(i, "body"): physics.model.body_mass[i]
+        for i in range(physics.model.nbody)
+        if (physics.model.id2name(i, "body") or "").startswith("exo_")
+    }
+    assert abs(sum(exo_bodies.values()) - 3.58) < 0.01
+    for name, link in plant_cfg.exoskeleton.items():
+        bodies = [f"exo_{name}"] if not link.bilateral else [f"exo_{name}_l", f"exo_{name}_r"]
+        for body in bodies:
+            assert exo_bodies[body] == pytest.approx(link.mass_kg), body
+
+
+def test_joints_and_actuators(physics, plant_cfg):
+    model = physics.model
+    for name in ACTUATED_JOINTS:
+        model.name2id(name, "joint")
+        actuator = model.name2id(name, "actuator")
+        joint_type = name.split("_")[0]
+        limit = plant_cfg.torque_limit_nm[joint_type]
+        assert tuple(model.actuator_ctrlrange[actuator]) == (-limit, limit)
+    for side in ("l", "r"):
+        joint = model.name2id(f"hip_rotation_{side}", "joint")
+        assert model.jnt_stiffness[joint] > 0  # passive, not actuated
+    assert model.nu == 6
+    assert model.opt.timestep == pytest.approx(0.001)
+    model.name2id("side", "camera")
+    for key in ("seated", "standing"):
+        model.name2id(key, "key")
+
+
+def test_seated_hold(physics):
+    """Held at the seated angles for 2 s, the body rests on the seat and stays put."""
+    physics.reset_to_keyframe("seated")
+    q_seated = physics.joint_angles()[0].copy()
+    np.testing.assert_allclose(np.rad2deg(q_seated), [80, 90, 7])
+    com0 = physics.center_of_mass()
+    loop = ClosedLoop(physics, JointPD(), constant_reference(q_seated, 2.0))
+    physics.closed_loop = loop
+    physics.step(loop.n_ticks)
+    assert not loop.diverged
+    weight = physics.model.body_mass.sum() * 9.81
+    assert 0.5 * weight < physics.seat_force_n() < 1.0 * weight
+    assert np.linalg.norm(physics.center_of_mass() - com0) < 0.01
+    assert all(w.number == 0 for w in physics.data.warning)
+
+
+def test_weld_holds_the_second_foot(physics):
+    """Leaning the trunk forward on the seat and back keeps the right foot within 1 mm."""
+    physics.reset_to_keyframe("seated")
+    n = 1501
+    t = np.arange(n) * 0.001
+    start, end = np.deg2rad([80, 90, 7]), np.deg2rad([100, 85, 12])
+    s = 0.5 - 0.5 * np.cos(2 * np.pi * t / t[-1])
+    q = start + (end - start) * s[:, None]
+    ref = Reference(t, q, np.gradient(q, t, axis=0), np.zeros((n, 3)), np.zeros(n, dtype=int))
+    loop = ClosedLoop(physics, JointPD(), ref)
+    physics.closed_loop = loop
+    worst = 0.0
+    while not loop.done:
+        physics.step(50)
+        worst = max(worst, physics.weld_slip_m())
+    assert not loop.diverged
+    assert worst < 1e-3
+
+
+def test_closed_loop_dynamics_match_inverse_dynamics(physics):
+    """The symmetric closed-loop model equals mj_inverse with the weld active (no seat)."""
+    physics.set_posture(np.deg2rad([40, 30, 10]))
+    accel = np.array([1.0, -2.0, 0.5])
+    physics.data.qvel[physics.dof_index] = np.array([0.3, -0.4, 0.1])
+    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+    mass, bias = physics.closed_loop_dynamics()
+    tau_model = mass @ accel + bias
+    # Inverse dynamics of the tree for the same motion; the weld does no work along it,
+    # so the work-equivalent per-side torque is half the sum over both legs.
+    physics.data.qacc[:] = 0.0
+    physics.data.qacc[physics.dof_index] = accel[None, :]
+    mujoco.mj_inverse(physics.model.ptr, physics.data.ptr)
+    tree = physics.data.qfrc_inverse.copy()
+    # mj_inverse's qfrc_inverse includes the (here almost zero) weld constraint force.
+    generalized = physics.data.qfrc_inverse + physics.data.qfrc_constraint
+    symmetric = 0.5 * (generalized[physics.dof_index[0]] + generalized[physics.dof_index[1]])
+    np.testing.assert_allclose(tau_model, symmetric, rtol=1e-6, atol=1e-6)
+    assert np.abs(tree).max() > 1.0  # a real check, not all zeros
+
+
+def test_bad_plant_config(plant_cfg):
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.merge(plant_cfg, {"torque_limit_nm": {"knee": -5.0}})
+    with pytest.raises(PlantConfigError, match="torque_limit_nm.knee"):
+        SitToStandPhysics.from_config(cfg)
+    cfg = OmegaConf.merge(plant_cfg, {"physics": {"timestep_s": 0.0}})
+    with pytest.raises(PlantConfigError, match="timestep_s"):
+        SitToStandPhysics.from_config(cfg)
