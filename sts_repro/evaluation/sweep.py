@@ -1,0 +1,113 @@
+"""The disturbance sweep (paper Sec. 4.4, Table 10), one Hydra multirun job per cell.
+
+Each job runs one controller (all trained seeds for the proposed one) with one
+disturbance (joint, magnitude) and writes its rows to ``<sweep_dir>/cells/``;
+:func:`aggregate` gathers the cells into ``robustness.csv``, Table 10 and the figure.
+The disturbance acts on the tracking of every joint, so each job reports all three.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig
+
+from sts_repro.artifacts import write_csv, write_text
+from sts_repro.evaluation.metrics import rollout_metrics
+from sts_repro.evaluation.stage import (
+    EvaluationError,
+    disturbance_from_config,
+    load_stage_reference,
+    missing_policies,
+    run_controller,
+)
+
+ROBUSTNESS_COLUMNS = (
+    "controller",
+    "seed",
+    "disturbed_joint",
+    "magnitude_nm",
+    "joint",
+    "rmse_deg",
+    "peak_error_deg",
+    "diverged",
+    "diverged_time_s",
+)
+
+
+def cells_dir(cfg: DictConfig) -> Path:
+    return Path(cfg.paths.sweep_dir) / "cells"
+
+
+def clear_cells(cfg: DictConfig) -> None:
+    """Forget the cells of an earlier sweep (called when a multirun starts)."""
+    shutil.rmtree(cells_dir(cfg), ignore_errors=True)
+
+
+def run(cfg: DictConfig) -> dict:
+    """One sweep cell: ``cfg.controller`` under ``cfg.disturbance``."""
+    if cfg.get("controller") is None:
+        raise EvaluationError("sweep: choose a controller (controller=pid,lqr,... in the sweep)")
+    if cfg.disturbance.get("joint") is None:
+        raise EvaluationError("sweep: disturbance.joint must be one of hip, knee, ankle")
+    disturbance = disturbance_from_config(cfg.disturbance)
+    name = str(cfg.controller.name)
+    missing = missing_policies(cfg.controller)
+    if missing:
+        print(f"[sweep] {name}: skipped, no trained policy ({missing[0]})")
+        return {"rows": []}
+    reference = load_stage_reference(cfg)
+    rows = []
+    for rollout in run_controller(cfg, cfg.controller, reference, disturbance):
+        seed = rollout.controller.rsplit("_seed", 1)[1] if "_seed" in rollout.controller else ""
+        for row in rollout_metrics(rollout):
+            if row["joint"] == "average":
+                continue
+            rows.append(
+                {
+                    "controller": name,
+                    "seed": seed,
+                    "disturbed_joint": disturbance.joint,
+                    "magnitude_nm": disturbance.magnitude_nm,
+                    "joint": row["joint"],
+                    "rmse_deg": row["rmse_deg"],
+                    "peak_error_deg": row["peak_error_deg"],
+                    "diverged": row["diverged"],
+                    "diverged_time_s": row["diverged_time_s"],
+                }
+            )
+    cell = f"{name}__{disturbance.joint}__{disturbance.magnitude_nm:g}.csv"
+    write_csv(cells_dir(cfg) / cell, pd.DataFrame(rows, columns=ROBUSTNESS_COLUMNS))
+    print(f"[sweep] {name} {disturbance.joint} {disturbance.magnitude_nm:g} Nm: {len(rows)} rows")
+    return {"rows": rows}
+
+
+def aggregate(cfg: DictConfig) -> dict:
+    """Gather the cells into ``robustness.csv``, ``table10.md`` and the sweep figure."""
+    from sts_repro.report.figures import sweep_figure
+    from sts_repro.report.tables import table10
+
+    files = sorted(cells_dir(cfg).glob("*.csv"))
+    if not files:
+        raise EvaluationError(f"{cells_dir(cfg)}: no sweep cells to aggregate")
+    frame = pd.concat([pd.read_csv(f, dtype={"seed": str}) for f in files], ignore_index=True)
+    frame["seed"] = frame["seed"].fillna("")
+    frame = frame.sort_values(["controller", "disturbed_joint", "magnitude_nm", "joint", "seed"])
+    out_dir = Path(cfg.paths.sweep_dir)
+    write_csv(out_dir / "robustness.csv", frame)
+    markdown = table10(frame)
+    write_text(out_dir / "table10.md", markdown)
+    figure = sweep_figure(frame, out_dir / "robustness")
+    print(markdown)
+    diverged = frame[frame["diverged"].astype(bool)]
+    return {
+        "robustness": frame,
+        "table10_markdown": markdown,
+        "figure": figure,
+        "n_cells": len(files),
+        "n_diverged_rows": int(len(diverged)),
+        "max_rmse_deg": float(np.nanmax(frame["rmse_deg"])),
+    }
