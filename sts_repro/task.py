@@ -26,6 +26,10 @@ from sts_repro.model.anthropometry import PlantConfigError
 from sts_repro.model.builder import build_model
 from sts_repro.reference.trajectory import Reference
 
+_BAD_QACC = mujoco.mjtWarning.mjWARN_BADQACC
+DIVERGENCE_CHECK_TICKS = 10
+"""Ticks between divergence checks of the closed loop (10 ms at 1 kHz)."""
+
 
 class SitToStandPhysics(dm_mujoco.Physics):
     """Physics of the human-exoskeleton plant with accessors named after what they hold.
@@ -136,8 +140,8 @@ class SitToStandPhysics(dm_mujoco.Physics):
         With ``P`` the ``(nv, 3)`` map from a symmetric joint motion to all dofs (both
         legs' hinges of a type together, hip rotation still), the tree's ``M(q)`` and
         bias forces ``c(q, qd) = C qd + G`` (less the passive joint forces) reduce to
-        ``M_s = P^T M P`` and ``b_s = P^T c``. The weld does no work along symmetric motion, so the two legs
-        together need ``M_s a + b_s``; each leg supplies half:
+        ``M_s = P^T M P`` and ``b_s = P^T c``. The weld does no work along symmetric
+        motion, so the two legs together need ``M_s a + b_s``; each leg supplies half:
 
         .. math:: \\tau = \\tfrac{1}{2} (M_s a + b_s)
 
@@ -235,13 +239,12 @@ class ClosedLoop:
         self.record = record
         n = len(reference)
         self.n_ticks = n - 1  # ticks from t[0] to t[-1]
-        self._limits = physics.torque_limits_nm()
         self._m = physics.model.ptr
         self._d = physics.data.ptr
         self._qpos_index = physics.qpos_index
         self._dof_index = physics.dof_index
-        self._actuator_index = physics.actuator_index.ravel()
-        self._tau = np.zeros((2, 3))
+        if not np.array_equal(physics.actuator_index.ravel(), np.arange(6)):
+            raise PlantConfigError("actuators must be declared in ACTUATED_JOINTS order")
         if disturbance is not None:
             sides = [SIDES.index(s) for s in disturbance.sides]
             self._disturbance_dofs = physics.dof_index[sides, JOINTS.index(disturbance.joint)]
@@ -250,12 +253,9 @@ class ClosedLoop:
                 round((disturbance.start_s + disturbance.duration_s) / reference.dt_s),
             )
         if record:
-            nq = physics.model.nq
-            self._time = np.zeros(n)
-            self._q = np.zeros((n, 2, 3))
-            self._qd = np.zeros((n, 2, 3))
-            self._torque = np.zeros((n, 2, 3))
-            self._qpos = np.zeros((n, nq))
+            self._qpos = np.zeros((n, physics.model.nq))
+            self._qvel = np.zeros((n, physics.model.nv))
+            self._torque = np.zeros((n, 6))
         self.reset()
 
     def reset(self) -> None:
@@ -264,9 +264,12 @@ class ClosedLoop:
         self.diverged = False
         self.diverged_time_s: float | None = None
         self.last_torque = np.zeros((2, 3))
+        self._bad_qacc_count = self._d.warning[_BAD_QACC].number
         self.controller.reset()
         if self.record:
-            self._store(0)
+            self._qpos[0] = self._d.qpos
+            self._qvel[0] = self._d.qvel
+            self._torque[0] = 0.0
 
     @property
     def done(self) -> bool:
@@ -277,62 +280,73 @@ class ClosedLoop:
         return float(self.reference.t[self.tick])
 
     def run(self, n_ticks: int) -> None:
-        """Advance up to ``n_ticks`` ticks; stops early at the end or on divergence."""
+        """Advance up to ``n_ticks`` ticks; stops early at the end or on divergence.
+
+        MuJoCo clamps ``ctrl`` to each actuator's ``ctrlrange`` (the torque limits), so
+        the applied torque is ``actuator_force``. Divergence is checked every
+        :data:`DIVERGENCE_CHECK_TICKS` ticks on the measured state (a NaN fails the
+        comparison; MuJoCo's bad-acceleration auto-reset is caught by its warning count).
+        """
+        if self.done:
+            return
         m, d = self._m, self._d
         ref = self.reference
         ref_t, ref_q, ref_qd, ref_qdd = ref.t, ref.q, ref.qd, ref.qdd
         qpos_index, dof_index = self._qpos_index, self._dof_index
-        controller, limits, tau = self.controller, self._limits, self._tau
+        torque_fn = self.controller.torque
         bound = self.error_bound_rad
-        dist = self.disturbance
-        for _ in range(n_ticks):
-            k = self.tick
-            if k >= self.n_ticks or self.diverged:
-                return
+        ctrl, qpos, qvel, force = d.ctrl, d.qpos, d.qvel, d.actuator_force
+        record = self.record
+        if record:
+            log_qpos, log_qvel, log_torque = self._qpos, self._qvel, self._torque
+        if self.disturbance is not None:
+            applied, dofs = d.qfrc_applied, self._disturbance_dofs
+            on_tick, off_tick = self._disturbance_ticks
+            magnitude = self.disturbance.magnitude_nm
+        else:
+            on_tick = off_tick = -1
+        k = self.tick
+        end = min(k + n_ticks, self.n_ticks)
+        while k < end:
             mujoco.mj_step1(m, d)
-            q = d.qpos[qpos_index]
-            command = controller.torque(
-                ref_t[k], q, d.qvel[dof_index], ref_q[k], ref_qd[k], ref_qdd[k]
-            )
-            np.clip(command, -limits, limits, out=tau)
-            d.ctrl[self._actuator_index] = tau.ravel()
-            if dist is not None:
-                on = self._disturbance_ticks[0] <= k < self._disturbance_ticks[1]
-                d.qfrc_applied[self._disturbance_dofs] = dist.magnitude_nm if on else 0.0
-            mujoco.mj_step2(m, d)
-            self.tick = k + 1
-            self.last_torque = tau
-            if self.record:
-                self._store(k + 1)
-            error = np.abs(d.qpos[qpos_index] - ref_q[k + 1])
-            if not (error.max() <= bound):  # also catches NaN
+            q = qpos[qpos_index]
+            if k % DIVERGENCE_CHECK_TICKS == 0 and not (
+                np.abs(q - ref_q[k]).max() <= bound
+                and d.warning[_BAD_QACC].number == self._bad_qacc_count
+            ):
                 self.diverged = True
-                self.diverged_time_s = float(ref_t[k + 1])
-                return
-
-    def _store(self, k: int) -> None:
-        d = self._d
-        self._time[k] = self.reference.t[k]
-        self._q[k] = d.qpos[self._qpos_index]
-        self._qd[k] = d.qvel[self._dof_index]
-        self._torque[k] = self.last_torque
-        self._qpos[k] = d.qpos
+                self.diverged_time_s = float(ref_t[k])
+                break
+            ctrl[:] = torque_fn(
+                ref_t[k], q, qvel[dof_index], ref_q[k], ref_qd[k], ref_qdd[k]
+            ).ravel()
+            if k == on_tick:
+                applied[dofs] = magnitude
+            elif k == off_tick:
+                applied[dofs] = 0.0
+            mujoco.mj_step2(m, d)
+            k += 1
+            if record:
+                log_qpos[k] = qpos
+                log_qvel[k] = qvel
+                log_torque[k] = force
+        self.tick = k
+        self.last_torque = force.reshape(2, 3).copy()
 
     def log(self) -> dict[str, np.ndarray]:
-        """Recorded arrays up to the current tick: ``t``, ``q``, ``qd``, ``torque``, ``qpos``.
-
-        ``torque[k]`` is the torque applied over the tick that ended at ``t[k]``
-        (``torque[0]`` is zero).
-        """
+        """Recorded arrays up to the current tick: ``t``, ``q``, ``qd`` (2, 3 per tick),
+        ``torque`` (Nm, applied over the tick that ended at ``t``; zero at tick 0) and
+        the raw ``qpos``."""
         if not self.record:
             raise RuntimeError("this closed loop was built with record=False")
         end = self.tick + 1
+        qpos, qvel = self._qpos[:end], self._qvel[:end]
         return {
-            "t": self._time[:end].copy(),
-            "q": self._q[:end].copy(),
-            "qd": self._qd[:end].copy(),
-            "torque": self._torque[:end].copy(),
-            "qpos": self._qpos[:end].copy(),
+            "t": self.reference.t[:end].copy(),
+            "q": qpos[:, self._qpos_index],
+            "qd": qvel[:, self._dof_index],
+            "torque": self._torque[:end].reshape(end, 2, 3).copy(),
+            "qpos": qpos.copy(),
         }
 
 
