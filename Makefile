@@ -22,13 +22,13 @@ reference: $(STAMP)
 	$(PY) -m pipelines.reference $(ARGS)
 
 train: $(STAMP)
-	$(PY) -m pipelines.train $(ARGS)
+	$(PY) -m pipelines.train --multirun $(ARGS)
 
 evaluate: $(STAMP)
 	$(PY) -m pipelines.evaluate $(ARGS)
 
 sweep: $(STAMP)
-	$(PY) -m pipelines.sweep $(ARGS)
+	$(PY) -m pipelines.sweep --multirun $(ARGS)
 
 report: $(STAMP)
 	$(PY) -m pipelines.report $(ARGS)
