@@ -1,0 +1,150 @@
+"""`make reproduce`: reference -> train -> evaluate -> sweep -> report, from nothing.
+
+A stage is skipped when its outputs exist and its key (the stage's composed config with
+the overrides, the content of its input artifacts, and the source of the package) is
+the one stored beside its outputs by its last successful run. Overrides (``ARGS``) reach
+every stage whose config has the key they set; e.g. ``controller.kp.hip=250`` reaches
+evaluate and sweep, ``plant.subject.mass_kg=90`` every stage.
+
+    python -m pipelines.reproduce [override ...]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from sts_repro.artifacts import write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = ROOT / "conf"
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    config: str
+    multirun: bool
+    inputs: tuple[str, ...]  # paths relative to paths.artifacts_dir (globs allowed)
+    outputs: tuple[str, ...]
+
+
+STAGES = (
+    Stage("reference", "reference", False, (), ("reference/reference.npz",)),
+    Stage("train", "train", True, ("reference/reference.npz",), ("training/seed_*/policy.pt",)),
+    Stage(
+        "evaluate",
+        "evaluate",
+        False,
+        ("reference/reference.npz", "training/seed_*/policy.pt"),
+        ("evaluation/metrics.csv",),
+    ),
+    Stage(
+        "sweep",
+        "sweep",
+        True,
+        ("reference/reference.npz", "training/seed_*/policy.pt"),
+        ("sweep/robustness.csv",),
+    ),
+    Stage(
+        "report",
+        "report",
+        False,
+        (
+            "evaluation/metrics.csv",
+            "evaluation/td3_improvement.csv",
+            "sweep/robustness.csv",
+            "training/seed_*/training_curve.csv",
+        ),
+        ("report/REPORT.md",),
+    ),
+)
+
+
+def _key_of(override: str) -> str:
+    key = override.split("=", 1)[0].lstrip("+~")
+    return key.split(".", 1)[0].split("@", 1)[0]
+
+
+def overrides_for(config_name: str, overrides: list[str]) -> list[str]:
+    """The overrides whose top-level key the stage's config has (or a group it selects)."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        base = compose(config_name=config_name)
+    keys = set(base.keys()) | {"controller", "hydra"}
+    if config_name not in ("evaluate", "sweep"):
+        keys.discard("controller")
+    return [o for o in overrides if _key_of(o) in keys]
+
+
+def _hash_files(paths: list[Path], digest) -> None:
+    for path in sorted(paths):
+        digest.update(str(path.name).encode())
+        digest.update(path.read_bytes())
+
+
+def stage_key(stage: Stage, overrides: list[str], artifacts: Path) -> str:
+    """Hash of the composed config, the inputs and the package source."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        cfg = compose(
+            config_name=stage.config, overrides=[o for o in overrides if not o.startswith("hydra")]
+        )
+    digest = hashlib.sha256(OmegaConf.to_yaml(cfg, resolve=True).encode())
+    for pattern in stage.inputs:
+        _hash_files(list(artifacts.glob(pattern)), digest)
+    _hash_files(list((ROOT / "sts_repro").rglob("*.py")), digest)
+    _hash_files(list(CONF_DIR.rglob("*.yaml")), digest)
+    return digest.hexdigest()
+
+
+def outputs_exist(stage: Stage, artifacts: Path) -> bool:
+    return all(any(artifacts.glob(pattern)) for pattern in stage.outputs)
+
+
+def main(argv: list[str]) -> int:
+    overrides = list(argv)
+    artifacts = Path(
+        next(
+            (o.split("=", 1)[1] for o in overrides if o.startswith("paths.artifacts_dir=")),
+            "artifacts",
+        )
+    )
+    timings = {}
+    for stage in STAGES:
+        stage_overrides = overrides_for(stage.config, overrides)
+        stamp = artifacts / ".stamps" / f"{stage.name}.json"
+        key = stage_key(stage, stage_overrides, artifacts)
+        if outputs_exist(stage, artifacts) and stamp.exists():
+            if json.loads(stamp.read_text()).get("key") == key:
+                print(f"[reproduce] {stage.name}: up to date, skipped")
+                timings[stage.name] = {"skipped": True}
+                continue
+        command = [sys.executable, "-m", f"pipelines.{stage.name}"]
+        if stage.multirun:
+            command.append("--multirun")
+        command += stage_overrides
+        print(f"[reproduce] {stage.name}: {' '.join(command[2:])}", flush=True)
+        started = time.perf_counter()
+        code = subprocess.call(command, cwd=ROOT)
+        wall = time.perf_counter() - started
+        if code != 0:
+            print(f"error: reproduce: stage {stage.name} failed (exit {code})", file=sys.stderr)
+            return code
+        write_json(stamp, {"key": key, "wall_time_s": wall})
+        timings[stage.name] = {"skipped": False, "wall_time_s": wall}
+        print(f"[reproduce] {stage.name}: {wall:.1f} s", flush=True)
+    write_json(artifacts / "reproduce_timing.json", timings)
+    total = sum(t.get("wall_time_s", 0.0) for t in timings.values())
+    print(f"[reproduce] all stages done, {total:.1f} s of work")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
