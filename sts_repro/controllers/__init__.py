@@ -1,0 +1,202 @@
+"""Low-level joint controllers and the factory that builds them from config.
+
+Every controller implements :class:`sts_repro.controllers.base.Controller` for the six
+actuated joints at once: the same law and gains on the left and right joint of a type,
+each joint controlled independently, as in the paper. The controllers are
+
+========================================  ==========================================
+``_target_``                              law
+========================================  ==========================================
+``sts_repro.controllers.pid.PID``         PID with conditional-integration anti-windup
+``sts_repro.controllers.lqr.LQR``         per-joint LQR on the plant's inertia
+``sts_repro.controllers.smc.SMC``         boundary-layer sliding mode, computed torque
+``sts_repro.controllers.rbf_mfac.RBFMFAC``  RBF model-free adaptive backstepping
+========================================  ==========================================
+
+A controller config (``conf/controller/*.yaml``) names its class in ``_target_``, has a
+``name``, an ``error_unit`` (``deg`` or ``rad``: the unit of the error signals the gains
+act on) and one mapping per gain with one value per joint type, e.g.
+``kp: {hip: 300, knee: 150, ankle: 100}``, so that a single override changes a single
+gain (``controller.kp.hip=250``). :func:`build_controller` turns such a config into a
+controller. It never imports code named by a config: ``_target_`` is looked up in
+:data:`CONTROLLER_TARGETS`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sts_repro.controllers.base import Controller
+from sts_repro.joints import JOINTS
+
+__all__ = [
+    "CONTROLLER_TARGETS",
+    "ControllerConfigError",
+    "build_controller",
+    "check_keys",
+    "error_unit_scale",
+    "per_joint",
+    "positive_scalar",
+]
+
+CONTROLLER_TARGETS: dict[str, str] = {
+    "sts_repro.controllers.pid.PID": "pid",
+    "sts_repro.controllers.lqr.LQR": "lqr",
+    "sts_repro.controllers.smc.SMC": "smc",
+    "sts_repro.controllers.rbf_mfac.RBFMFAC": "rbf_mfac",
+}
+"""The only classes a config may name, mapped to the controller family they implement."""
+
+_DEFAULT_TARGET_BY_NAME: dict[str, str] = {
+    "pid": "sts_repro.controllers.pid.PID",
+    "lqr": "sts_repro.controllers.lqr.LQR",
+    "smc": "sts_repro.controllers.smc.SMC",
+    "mfac": "sts_repro.controllers.rbf_mfac.RBFMFAC",
+    "rbf_mfac": "sts_repro.controllers.rbf_mfac.RBFMFAC",
+    "proposed": "sts_repro.controllers.rbf_mfac.RBFMFAC",
+}
+"""Used only when a config has a ``name`` but no ``_target_``."""
+
+_ERROR_UNIT_SCALE: dict[str, float] = {"rad": 1.0, "deg": 180.0 / math.pi}
+
+
+class ControllerConfigError(ValueError):
+    """A controller config names an unknown class or holds an invalid value."""
+
+
+def error_unit_scale(error_unit: str) -> float:
+    """Factor that converts radians (and rad/s, rad/s^2) into ``error_unit``."""
+    try:
+        return _ERROR_UNIT_SCALE[error_unit]
+    except KeyError:
+        raise ControllerConfigError(
+            f"controller.error_unit={error_unit!r}: expected one of "
+            f"{', '.join(sorted(_ERROR_UNIT_SCALE))}"
+        ) from None
+
+
+def per_joint(value: Any, key: str, constraint: str | None = None) -> np.ndarray:
+    """Convert a ``{hip: .., knee: .., ankle: ..}`` mapping into a ``(3,)`` float array.
+
+    Parameters
+    ----------
+    value : mapping with exactly the keys of :data:`sts_repro.joints.JOINTS`, or a
+        length-3 sequence in that order.
+    key : config key, used in error messages (``controller.<key>.<joint>``).
+    constraint : ``"positive"`` (> 0), ``"nonnegative"`` (>= 0) or ``None``.
+    """
+    if isinstance(value, Mapping):
+        names = [str(k) for k in value]
+        unknown = sorted(set(names) - set(JOINTS))
+        missing = [j for j in JOINTS if j not in names]
+        if unknown:
+            raise ControllerConfigError(
+                f"controller.{key}: unknown joint {unknown[0]!r}; expected {', '.join(JOINTS)}"
+            )
+        if missing:
+            raise ControllerConfigError(f"controller.{key}: missing joint {missing[0]!r}")
+        items = [(f"{key}.{j}", value[j]) for j in JOINTS]
+    else:
+        try:
+            seq = list(value)
+        except TypeError:
+            raise ControllerConfigError(
+                f"controller.{key}: expected a mapping {{hip, knee, ankle}}, got {value!r}"
+            ) from None
+        if len(seq) != len(JOINTS):
+            raise ControllerConfigError(
+                f"controller.{key}: expected {len(JOINTS)} values (hip, knee, ankle), "
+                f"got {len(seq)}"
+            )
+        items = [(f"{key}.{j}", v) for j, v in zip(JOINTS, seq, strict=True)]
+    out = np.empty(len(JOINTS))
+    for i, (name, v) in enumerate(items):
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ControllerConfigError(f"controller.{name}={v!r} is not a number") from None
+        if not math.isfinite(x):
+            raise ControllerConfigError(f"controller.{name}={v!r} is not finite")
+        if constraint == "positive" and not x > 0.0:
+            raise ControllerConfigError(f"controller.{name}={v!r} must be > 0")
+        if constraint == "nonnegative" and not x >= 0.0:
+            raise ControllerConfigError(f"controller.{name}={v!r} must be >= 0")
+        out[i] = x
+    return out
+
+
+def check_keys(params: Mapping[str, Any], allowed: set[str], target: str) -> None:
+    """Reject config keys a controller does not take (a typo would otherwise be ignored)."""
+    unknown = sorted(set(params) - allowed)
+    if unknown:
+        raise ControllerConfigError(
+            f"controller.{unknown[0]}: not a parameter of {target}; "
+            f"expected {', '.join(sorted(allowed))}"
+        )
+
+
+def positive_scalar(value: Any, key: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ControllerConfigError(f"controller.{key}={value!r} is not a number") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise ControllerConfigError(f"controller.{key}={value!r} must be a finite number > 0")
+    return x
+
+
+def _to_plain(cfg: Any) -> dict[str, Any]:
+    """A plain ``dict`` from a mapping or an omegaconf node (interpolations resolved)."""
+    try:
+        from omegaconf import DictConfig, OmegaConf
+    except ImportError:  # pragma: no cover - omegaconf ships with hydra-core
+        DictConfig = ()  # type: ignore[assignment]
+    if DictConfig and isinstance(cfg, DictConfig):
+        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    if not isinstance(cfg, Mapping):
+        raise ControllerConfigError(f"controller config must be a mapping, got {type(cfg)!r}")
+    return dict(cfg)
+
+
+def build_controller(cfg: Any, physics: Any) -> Controller:
+    """Build the controller a ``controller`` config node describes.
+
+    Parameters
+    ----------
+    cfg : mapping or omegaconf ``DictConfig`` with ``_target_`` (one of
+        :data:`CONTROLLER_TARGETS`; if absent, ``name`` selects the default class),
+        ``name``, ``error_unit`` and the gains of that controller.
+    physics : the plant. Every controller takes its torque limits from
+        ``physics.torque_limits_nm()``; LQR and SMC also read its model
+        (``set_posture``, ``closed_loop_dynamics``).
+
+    Raises
+    ------
+    ControllerConfigError
+        One line naming the unknown target or name, or the invalid key.
+    """
+    params = _to_plain(cfg)
+    target = params.pop("_target_", None)
+    name = params.get("name")
+    if target is None:
+        if name not in _DEFAULT_TARGET_BY_NAME:
+            raise ControllerConfigError(
+                f"controller.name={name!r} is unknown and no _target_ is given; known names: "
+                f"{', '.join(sorted(_DEFAULT_TARGET_BY_NAME))}"
+            )
+        target = _DEFAULT_TARGET_BY_NAME[name]
+    if target not in CONTROLLER_TARGETS:
+        raise ControllerConfigError(
+            f"controller._target_={target!r} is not a project controller; allowed: "
+            f"{', '.join(sorted(CONTROLLER_TARGETS))}"
+        )
+    if not isinstance(name, str) or not name:
+        raise ControllerConfigError(f"controller.name={name!r} must be a non-empty string")
+    module_name, class_name = target.rsplit(".", 1)
+    cls = getattr(importlib.import_module(module_name), class_name)
+    return cls.from_config(params, physics)

@@ -1,0 +1,11 @@
+# LQR benchmark, paper Table 6: per joint, x = [e, de], J e'' = u, u = -K x,
+# K from the Riccati equation with Q = diag(q_pos, q_vel), R = r.
+_target_: sts_repro.controllers.lqr.LQR
+name: lqr
+error_unit: deg          # the unit of e and de the weights act on
+design: continuous       # or "discrete" (ZOH model at dt_s)
+dt_s: 0.001
+design_posture_deg: null # posture whose closed-loop inertia J is used; null = current
+q_pos: {hip: 4000, knee: 2000, ankle: 1000}
+q_vel: {hip: 50, knee: 50, ankle: 15}
+r: {hip: 0.01, knee: 0.01, ankle: 0.1}

@@ -1,0 +1,222 @@
+"""Per-joint LQR on an inertia taken from the MuJoCo plant (the paper's benchmark).
+
+Each joint type is modelled on its own as a double integrator in the error
+``x = [e, de]``, ``e = c (q - q_ref)`` (``c`` converts radians to ``error_unit``):
+
+.. math::
+
+    J\\,\\ddot q = u \\quad\\Longrightarrow\\quad
+    \\dot x = \\begin{bmatrix}0 & 1\\\\ 0 & 0\\end{bmatrix} x
+            + \\begin{bmatrix}0\\\\ c/J\\end{bmatrix} u, \\qquad
+    \\min_u \\int_0^\\infty Q_{pos}\\, e^2 + Q_{vel}\\, \\dot e^2 + R\\, u^2 \\; dt
+
+and the law is pure state feedback ``u = -K x`` with ``K`` from
+:func:`scipy.linalg.solve_continuous_are` (or ``solve_discrete_are`` on the zero-order-hold
+model at ``dt_s``). No gravity or reference feedforward is added: the paper's LQR is a
+regulator on the tracking error, and the error carries the gravity load.
+
+The inertia ``J`` is the diagonal of the per-side closed-loop mass matrix
+``M`` of :meth:`sts_repro.task.SitToStandPhysics.closed_loop_dynamics` (the symmetric
+motion of both legs, the tree's ``M(q)`` projected and split over the legs; weld and seat
+constraint forces are not part of it) at a design posture. Gravity stiffness is left out
+of the model: it changes sign over the rise (the trunk is balanced over the hips when
+seated and over the feet when standing), so a single linearization would be wrong for most
+of the motion, and with the paper's weights ``Q_pos/R`` dominates it by orders of
+magnitude.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from scipy import linalg
+
+from sts_repro.controllers import (
+    ControllerConfigError,
+    check_keys,
+    error_unit_scale,
+    per_joint,
+    positive_scalar,
+)
+
+DESIGN_METHODS: tuple[str, ...] = ("continuous", "discrete")
+
+
+def lqr_gains(
+    inertia_kgm2: np.ndarray,
+    q_pos: np.ndarray,
+    q_vel: np.ndarray,
+    r: np.ndarray,
+    *,
+    unit_scale: float = 1.0,
+    dt_s: float | None = None,
+) -> np.ndarray:
+    """LQR gains of independent double integrators ``J q'' = u``, one per joint type.
+
+    Parameters
+    ----------
+    inertia_kgm2 : (n,) joint inertias ``J`` in kg m^2.
+    q_pos, q_vel, r : (n,) weights on ``e^2``, ``de^2`` and ``u^2``.
+    unit_scale : factor ``c`` from radians to the unit of ``e`` (``180/pi`` for degrees),
+        so that ``de' = (c/J) u``.
+    dt_s : if given, design the discrete-time LQR of the zero-order-hold model at this
+        sample time instead of the continuous one.
+
+    Returns
+    -------
+    (n, 2) gains ``[K_e, K_de]``: ``u = -(K_e e + K_de de)`` in Nm.
+
+    Notes
+    -----
+    For the continuous design the Riccati equation has the closed form
+    ``K_e = sqrt(Q_pos/R)``, ``K_de = sqrt(Q_vel/R + 2 (J/c) sqrt(Q_pos/R))``.
+    """
+    inertia = np.atleast_1d(np.asarray(inertia_kgm2, dtype=float))
+    q_pos, q_vel, r = (
+        np.broadcast_to(np.asarray(x, float), inertia.shape) for x in (q_pos, q_vel, r)
+    )
+    if np.any(~np.isfinite(inertia)) or np.any(inertia <= 0.0):
+        raise ControllerConfigError(f"LQR design inertia must be finite and > 0, got {inertia}")
+    gains = np.empty((inertia.size, 2))
+    a = np.array([[0.0, 1.0], [0.0, 0.0]])
+    for i, j in enumerate(inertia):
+        b = np.array([[0.0], [unit_scale / j]])
+        q = np.diag([q_pos[i], q_vel[i]])
+        rr = np.array([[r[i]]])
+        if dt_s is None:
+            p = linalg.solve_continuous_are(a, b, q, rr)
+            k = np.linalg.solve(rr, b.T @ p)
+        else:
+            ad = np.array([[1.0, dt_s], [0.0, 1.0]])
+            bd = np.array([[0.5 * dt_s**2], [dt_s]]) * (unit_scale / j)
+            p = linalg.solve_discrete_are(ad, bd, q, rr)
+            k = np.linalg.solve(rr + bd.T @ p @ bd, bd.T @ p @ ad)
+        gains[i] = k.ravel()
+    return gains
+
+
+def design_inertia(physics: Any, posture_rad: np.ndarray | None) -> np.ndarray:
+    """Diagonal of the per-side closed-loop mass matrix at ``posture_rad`` (or the current one).
+
+    The physics state is restored afterwards, so designing a controller does not move the
+    plant.
+    """
+    if posture_rad is None:
+        m, _ = physics.closed_loop_dynamics()
+        return np.diag(np.asarray(m, dtype=float)).copy()
+    saved = physics.get_state().copy()
+    try:
+        physics.set_posture(np.asarray(posture_rad, dtype=float))
+        m, _ = physics.closed_loop_dynamics()
+        inertia = np.diag(np.asarray(m, dtype=float)).copy()
+    finally:
+        physics.set_state(saved)
+        physics.forward()
+    return inertia
+
+
+class LQR:
+    """Independent-joint LQR state feedback on the tracking error.
+
+    .. math:: u = -K_e\\, c\\,(q - q_{ref}) - K_{de}\\, c\\,(\\dot q - \\dot q_{ref})
+
+    Parameters
+    ----------
+    gains : (3, 2) ``[K_e, K_de]`` per joint type (see :func:`lqr_gains`), Nm per
+        ``error_unit`` and Nm per ``error_unit``/s.
+    error_unit : ``"deg"`` or ``"rad"``.
+    name : controller name used in reports.
+    design_inertia_kgm2 : (3,) the inertias the gains were designed on (kept for reports).
+    """
+
+    def __init__(
+        self,
+        gains: np.ndarray,
+        *,
+        error_unit: str = "deg",
+        name: str = "lqr",
+        design_inertia_kgm2: np.ndarray | None = None,
+    ) -> None:
+        self.name = name
+        self.error_unit = error_unit
+        self._scale = error_unit_scale(error_unit)
+        self.gains = np.asarray(gains, dtype=float).reshape(3, 2)
+        self.design_inertia_kgm2 = (
+            None if design_inertia_kgm2 is None else np.asarray(design_inertia_kgm2, float)
+        )
+        # Fold the unit conversion into the gains: u = -(Ke c e_rad + Kde c de_rad).
+        self._k_e = -self._scale * self.gains[:, 0]
+        self._k_de = -self._scale * self.gains[:, 1]
+        self._tmp = np.empty((2, 3))
+
+    @classmethod
+    def from_config(cls, params: Mapping[str, Any], physics: Any) -> LQR:
+        """Build from ``conf/controller/lqr.yaml``: design ``K`` on the plant's inertia."""
+        allowed = {
+            "name",
+            "error_unit",
+            "dt_s",
+            "q_pos",
+            "q_vel",
+            "r",
+            "design",
+            "design_posture_deg",
+        }
+        check_keys(params, allowed, "LQR")
+        for key in ("q_pos", "q_vel", "r"):
+            if key not in params:
+                raise ControllerConfigError(
+                    f"controller.{key}: missing (LQR needs q_pos, q_vel, r)"
+                )
+        q_pos = per_joint(params["q_pos"], "q_pos", "positive")
+        q_vel = per_joint(params["q_vel"], "q_vel", "nonnegative")
+        r = per_joint(params["r"], "r", "positive")
+        design = params.get("design", "continuous")
+        if design not in DESIGN_METHODS:
+            raise ControllerConfigError(
+                f"controller.design={design!r}: expected one of {', '.join(DESIGN_METHODS)}"
+            )
+        dt_s = positive_scalar(params.get("dt_s", 0.001), "dt_s")
+        posture = params.get("design_posture_deg")
+        posture_rad = (
+            None if posture is None else np.deg2rad(per_joint(posture, "design_posture_deg"))
+        )
+        error_unit = params.get("error_unit", "deg")
+        inertia = design_inertia(physics, posture_rad)
+        gains = lqr_gains(
+            inertia,
+            q_pos,
+            q_vel,
+            r,
+            unit_scale=error_unit_scale(error_unit),
+            dt_s=dt_s if design == "discrete" else None,
+        )
+        return cls(
+            gains,
+            error_unit=error_unit,
+            name=params.get("name", "lqr"),
+            design_inertia_kgm2=inertia,
+        )
+
+    def reset(self) -> None:
+        """LQR is static state feedback: nothing to reset."""
+
+    def torque(
+        self,
+        time_s: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        q_ref: np.ndarray,
+        qd_ref: np.ndarray,
+        qdd_ref: np.ndarray,
+    ) -> np.ndarray:
+        """Return the ``(2, 3)`` LQR torque in Nm."""
+        tmp = self._tmp
+        np.subtract(q, q_ref, out=tmp)
+        u = np.multiply(self._k_e, tmp)
+        np.subtract(qd, qd_ref, out=tmp)
+        tmp *= self._k_de
+        u += tmp
+        return u

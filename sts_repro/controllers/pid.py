@@ -1,0 +1,147 @@
+"""PID joint controller with conditional-integration anti-windup (the paper's benchmark).
+
+The law, per joint (the same gains on the right and left joint of a type):
+
+.. math::
+
+    e = c\\,(q_{ref} - q), \\qquad \\dot e = c\\,(\\dot q_{ref} - \\dot q), \\qquad
+    u = K_p\\, e + K_i \\int e\\,dt + K_d\\, \\dot e
+
+with ``c`` the radians-to-``error_unit`` factor (``180/pi`` for degrees, 1 for
+radians): the paper's Table 6 gains are Nm per degree (DESIGN.md, "Units"). The
+derivative acts on the measured velocity error, not on a differentiated position, so
+there is no derivative filter to tune.
+
+Anti-windup is conditional integration (the "clamping" of Simulink's PID block): the
+integrator holds its value while the unsaturated command is at or beyond the torque limit
+*and* the error has the sign that would drive it further out. As soon as the error
+changes sign the integral unwinds from where it stopped instead of from the large value
+an unclamped integrator would have accumulated during saturation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sts_repro.controllers import (
+    ControllerConfigError,
+    check_keys,
+    error_unit_scale,
+    per_joint,
+    positive_scalar,
+)
+
+ANTI_WINDUP_MODES: tuple[str, ...] = ("clamping", "none")
+
+
+class PID:
+    """Independent-joint PID with conditional-integration anti-windup.
+
+    Parameters
+    ----------
+    kp, ki, kd : (3,) gains for hip, knee, ankle in Nm per ``error_unit``, Nm per
+        (``error_unit`` s) and Nm per (``error_unit``/s).
+    torque_limits_nm : (3,) symmetric torque limits; the integrator clamps against them.
+    error_unit : ``"deg"`` or ``"rad"``, the unit of ``e`` the gains act on.
+    dt_s : control period, used to integrate the error (forward Euler).
+    anti_windup : ``"clamping"`` (conditional integration) or ``"none"`` (a plain
+        integrator, kept to show what anti-windup does).
+    name : controller name used in reports.
+    """
+
+    def __init__(
+        self,
+        kp: np.ndarray,
+        ki: np.ndarray,
+        kd: np.ndarray,
+        torque_limits_nm: np.ndarray,
+        *,
+        error_unit: str = "deg",
+        dt_s: float = 0.001,
+        anti_windup: str = "clamping",
+        name: str = "pid",
+    ) -> None:
+        if anti_windup not in ANTI_WINDUP_MODES:
+            raise ControllerConfigError(
+                f"controller.anti_windup={anti_windup!r}: expected one of "
+                f"{', '.join(ANTI_WINDUP_MODES)}"
+            )
+        self.name = name
+        self.error_unit = error_unit
+        self.anti_windup = anti_windup
+        self.dt_s = float(dt_s)
+        self._scale = error_unit_scale(error_unit)
+        self.kp = np.asarray(kp, dtype=float).reshape(3)
+        self.ki = np.asarray(ki, dtype=float).reshape(3)
+        self.kd = np.asarray(kd, dtype=float).reshape(3)
+        self.torque_limits_nm = np.asarray(torque_limits_nm, dtype=float).reshape(3)
+        self._clamp = anti_windup == "clamping"
+        # The loop works in radians; the unit conversion is folded into the gains.
+        self._kp = self._scale * self.kp
+        self._ki = self._scale * self.ki
+        self._kd = self._scale * self.kd
+        # Hot-path buffers, (2, 3) [side, joint]; the integral is in rad s.
+        self.integral = np.zeros((2, 3))
+        self._e = np.empty((2, 3))
+        self._ed = np.empty((2, 3))
+        self._tmp = np.empty((2, 3))
+        self._hold = np.empty((2, 3), dtype=bool)
+        self._sat = np.empty((2, 3), dtype=bool)
+
+    @classmethod
+    def from_config(cls, params: Mapping[str, Any], physics: Any) -> PID:
+        """Build from a ``conf/controller/pid.yaml`` mapping (see :func:`build_controller`)."""
+        allowed = {"name", "error_unit", "dt_s", "anti_windup", "kp", "ki", "kd"}
+        check_keys(params, allowed, "PID")
+        for key in ("kp", "ki", "kd"):
+            if key not in params:
+                raise ControllerConfigError(f"controller.{key}: missing (PID needs kp, ki, kd)")
+        return cls(
+            kp=per_joint(params["kp"], "kp", "positive"),
+            ki=per_joint(params["ki"], "ki", "nonnegative"),
+            kd=per_joint(params["kd"], "kd", "nonnegative"),
+            torque_limits_nm=per_joint(physics.torque_limits_nm(), "torque_limits_nm", "positive"),
+            error_unit=params.get("error_unit", "deg"),
+            dt_s=positive_scalar(params.get("dt_s", 0.001), "dt_s"),
+            anti_windup=params.get("anti_windup", "clamping"),
+            name=params.get("name", "pid"),
+        )
+
+    def reset(self) -> None:
+        """Zero the integrator."""
+        self.integral.fill(0.0)
+
+    def torque(
+        self,
+        time_s: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        q_ref: np.ndarray,
+        qd_ref: np.ndarray,
+        qdd_ref: np.ndarray,
+    ) -> np.ndarray:
+        """Return the unsaturated ``(2, 3)`` PID torque in Nm and advance the integrator."""
+        e, ed, tmp = self._e, self._ed, self._tmp
+        np.subtract(q_ref, q, out=e)
+        np.subtract(qd_ref, qd, out=ed)
+        u = np.multiply(self._kp, e)
+        np.multiply(self._ki, self.integral, out=tmp)
+        u += tmp
+        np.multiply(self._kd, ed, out=tmp)
+        u += tmp
+        if self._clamp:
+            # Hold the integral where |u| >= limit and e pushes u further out.
+            np.multiply(e, u, out=tmp)
+            np.greater(tmp, 0.0, out=self._hold)
+            np.abs(u, out=tmp)
+            np.greater_equal(tmp, self.torque_limits_nm, out=self._sat)
+            np.logical_and(self._hold, self._sat, out=self._hold)
+            np.multiply(e, self.dt_s, out=tmp)
+            np.copyto(tmp, 0.0, where=self._hold)
+            self.integral += tmp
+        else:
+            self.integral += self.dt_s * e
+        return u

@@ -1,0 +1,386 @@
+r"""RBF model-free adaptive backstepping control (the paper's Eqs. 2-24).
+
+Each joint is described by the second-order ultra-local model (Eq. 2)
+
+.. math:: \ddot q = F(t) + a\,\tau
+
+whose lumped unknown ``F`` is estimated by a fixed-centre Gaussian RBF network with
+``sigma``-modification (Eqs. 3-10):
+
+.. math::
+
+    x = [q, \dot q, q_d, \dot q_d], \qquad
+    h_r(x) = \exp\!\Big(-\frac{\|x - C_r\|^2}{2\sigma^2}\Big), \qquad
+    \hat F = \hat W^\top h(x), \qquad
+    \dot{\hat W} = \lambda_A\, e_2\, h(x) - \eta\, \hat W
+
+and a backstepping law (Eqs. 11-24):
+
+.. math::
+
+    e_1 = q - q_d, \quad \beta = \dot q_d - k_1 e_1, \quad e_2 = \dot q - \beta
+
+    \tau_{eq} = \frac{1}{a}\big[\ddot q_d - \hat F - k_1 \dot e_1 - e_1 - k_2 e_2\big],
+    \qquad
+    \tau_r = -\frac{1}{a} K_r \|h(x)\|^2 e_2, \qquad
+    \tau = \mathrm{sat}(\tau_{eq} + \tau_r)
+
+**Sign of the** ``k1`` **term.** ``e_2' = F + a tau - beta'`` with
+``beta' = q_d'' - k_1 e_1'`` (Eq. 18), so cancelling ``beta'`` needs ``- k_1 e_1'`` in
+``tau_eq``; the paper prints ``+ k_1 e_1'`` (Eq. 20). With the printed sign the velocity
+feedback is ``(k_2 - k_1) e_1'``, negative damping for the hip and knee gains of Tables 5
+and 6, and the loop diverges. ``printed_sign=True`` selects the printed law to show it.
+
+**Units.** ``e_1``, ``e_2``, ``F`` and ``q_d''`` are in ``error_unit`` (degrees by
+default, DESIGN.md "Units"); ``tau`` is in Nm, so ``a`` is in ``error_unit``/s^2 per Nm.
+The RBF inputs are in ``rbf_input_unit`` (radians by default, see
+:data:`DEFAULT_CENTRES_RAD`). The weight law is integrated by forward Euler at ``dt_s``
+after the torque of the tick is computed.
+
+**Gain scaling (TD3).** :meth:`RBFMFAC.set_gain_scale` multiplies ``k1, k2, K_r`` per joint
+type by factors in ``[0.5, 1.5]`` (Eqs. 30-31) until changed; :meth:`RBFMFAC.reset`
+restores 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from sts_repro.controllers import (
+    ControllerConfigError,
+    check_keys,
+    error_unit_scale,
+    per_joint,
+    positive_scalar,
+)
+from sts_repro.joints import JOINTS
+
+N_NEURONS = 5
+N_INPUTS = 4
+GAIN_SCALE_RANGE: tuple[float, float] = (0.5, 1.5)
+"""Bounds of the TD3 gain-scale factors (the paper's Table 4, Eq. 30)."""
+
+DEFAULT_CENTRES_RAD: dict[str, tuple[float, ...]] = {
+    "hip": (0.0, 0.4, 0.8, 1.2, 1.6),
+    "knee": (0.0, 0.4, 0.8, 1.2, 1.6),
+    "ankle": (-0.1, 0.0, 0.1, 0.2, 0.3),
+}
+"""Default centre angles, rad: ``C_r = [p_r, 0, p_r, 0]`` (joint at rest at ``p_r``).
+
+The paper gives no centres. The rise keeps ``q`` close to ``q_d`` and its speeds stay
+well below 1 rad/s over a 10 s cycle, so the inputs live near the line
+``{[p, 0, p, 0]}`` between the standing and the seated angle. Five centres spread evenly
+along it cover that range; with the paper's width of 2.236 (in radians, where the
+activations overlap and the network is a smooth regressor over the whole motion) every
+neuron stays active. In degrees the same width makes each neuron a narrow bump around one
+angle and the estimator is silent most of the time.
+"""
+
+_GAIN_KEYS = ("a", "k1", "k2", "k_r", "lambda_a", "eta")
+
+
+def _centres_array(centres_rad: Mapping[str, Any]) -> np.ndarray:
+    """``(3, 5, 4)`` centres from a ``{joint: [5 angles or 5 four-vectors]}`` mapping."""
+    if not isinstance(centres_rad, Mapping):
+        raise ControllerConfigError(
+            "controller.rbf.centres_rad: expected a mapping {hip, knee, ankle}"
+        )
+    missing = [j for j in JOINTS if j not in centres_rad]
+    unknown = sorted(set(map(str, centres_rad)) - set(JOINTS))
+    if missing or unknown:
+        what = f"missing joint {missing[0]!r}" if missing else f"unknown joint {unknown[0]!r}"
+        raise ControllerConfigError(f"controller.rbf.centres_rad: {what}")
+    out = np.zeros((len(JOINTS), N_NEURONS, N_INPUTS))
+    for i, joint in enumerate(JOINTS):
+        key = f"controller.rbf.centres_rad.{joint}"
+        rows = list(centres_rad[joint])
+        if len(rows) != N_NEURONS:
+            raise ControllerConfigError(f"{key}: expected {N_NEURONS} centres, got {len(rows)}")
+        for r, row in enumerate(rows):
+            try:
+                vec = np.asarray(row, dtype=float)
+            except (TypeError, ValueError):
+                raise ControllerConfigError(f"{key}[{r}]={row!r} is not numeric") from None
+            if vec.ndim == 0:
+                vec = np.array([vec, 0.0, vec, 0.0])
+            if vec.shape != (N_INPUTS,) or not np.all(np.isfinite(vec)):
+                raise ControllerConfigError(
+                    f"{key}[{r}]={row!r}: expected an angle or a finite [q, qd, q_d, qd_d]"
+                )
+            out[i, r] = vec
+    return out
+
+
+class RBFMFAC:
+    """RBF model-free adaptive backstepping controller, one network per joint and side.
+
+    Parameters
+    ----------
+    a, k1, k2, k_r, lambda_a, eta : (3,) per joint type (hip, knee, ankle): the ultra-local
+        input gain ``a`` (``error_unit``/s^2 per Nm), the backstepping gains ``k1, k2``
+        (1/s), the robust gain ``K_r``, the adaptation gain ``lambda_A`` and the leakage
+        ``eta`` (1/s). ``k1, k2, K_r`` are the nominal gains the gain scale multiplies.
+    torque_limits_nm : (3,) symmetric saturation limits (Eq. 24).
+    centres_rad : (3, 5, 4) RBF centres in rad and rad/s (converted to
+        ``rbf_input_unit``).
+    width : Gaussian width ``sigma``, in ``rbf_input_unit``.
+    error_unit : ``"deg"`` or ``"rad"``.
+    rbf_input_unit : ``"deg"``, ``"rad"`` or ``None`` (same as ``error_unit``).
+    printed_sign : use the paper's printed ``+k1 de1`` instead of the derived ``-k1 de1``.
+    init_weight_std : standard deviation of the initial weights (units of ``F``).
+    seed : seed of the initial weights (the same weights on both sides).
+    dt_s : control period for the weight law.
+    name : controller name used in reports.
+
+    Attributes
+    ----------
+    weights : (2, 3, 5) current ``W``.
+    e1, e2, f_hat, h_sq : (2, 3) last tick's ``e1``, ``e2``, ``F_hat`` (``error_unit``)
+        and ``||h||^2``.
+    gain_scale : (3, 3) current scale, rows joints, columns ``[k1, k2, K_r]``.
+    """
+
+    def __init__(
+        self,
+        a: np.ndarray,
+        k1: np.ndarray,
+        k2: np.ndarray,
+        k_r: np.ndarray,
+        lambda_a: np.ndarray,
+        eta: np.ndarray,
+        torque_limits_nm: np.ndarray,
+        *,
+        centres_rad: np.ndarray,
+        width: float = 2.236,
+        error_unit: str = "deg",
+        rbf_input_unit: str | None = None,
+        printed_sign: bool = False,
+        init_weight_std: float = 0.01,
+        seed: int = 0,
+        dt_s: float = 0.001,
+        name: str = "rbf_mfac",
+    ) -> None:
+        self.name = name
+        self.error_unit = error_unit
+        self.rbf_input_unit = error_unit if rbf_input_unit is None else rbf_input_unit
+        self.printed_sign = bool(printed_sign)
+        self.dt_s = float(dt_s)
+        self._c = error_unit_scale(error_unit)
+        self._cx = error_unit_scale(self.rbf_input_unit)
+        self.a = np.asarray(a, dtype=float).reshape(3)
+        self.k1_nominal = np.asarray(k1, dtype=float).reshape(3)
+        self.k2_nominal = np.asarray(k2, dtype=float).reshape(3)
+        self.k_r_nominal = np.asarray(k_r, dtype=float).reshape(3)
+        self.lambda_a = np.asarray(lambda_a, dtype=float).reshape(3)
+        self.eta = np.asarray(eta, dtype=float).reshape(3)
+        self.torque_limits_nm = np.asarray(torque_limits_nm, dtype=float).reshape(3)
+        self.width = float(width)
+        centres = np.asarray(centres_rad, dtype=float).reshape(3, N_NEURONS, N_INPUTS)
+        self.centres = centres * self._cx  # in rbf_input_unit
+        rng = np.random.default_rng(int(seed))
+        self._w0 = np.broadcast_to(
+            rng.normal(0.0, float(init_weight_std), size=(3, N_NEURONS)), (2, 3, N_NEURONS)
+        ).copy()
+
+        # The loop runs in radians. Every term of a*tau is linear in the unit, so working in
+        # ``error_unit`` is the same law with a/c in place of a and W/c in place of W.
+        self._gain_out = self._c / self.a  # Nm per rad/s^2
+        self._neg_inv_2s2 = -0.5 / self.width**2
+        self._decay = (1.0 - self.dt_s * self.eta)[:, None]  # (3, 1) over neurons
+        self._adapt = self.dt_s * self.lambda_a
+        self._neg_lim = -self.torque_limits_nm
+
+        self._w = self._w0 / self._c  # weights of F in rad/s^2
+        self.gain_scale = np.ones((3, 3))
+        self.k1 = self.k1_nominal.copy()
+        self.k2 = self.k2_nominal.copy()
+        self.k_r = self.k_r_nominal.copy()
+        self._k_e1 = np.empty(3)
+        self._k_de1 = np.empty(3)
+        self._apply_gain_scale()
+
+        # Last tick's signals in rad (see the e1/e2/f_hat properties) and ||h||^2.
+        self._e1 = np.zeros((2, 3))
+        self._de1 = np.zeros((2, 3))
+        self._e2 = np.zeros((2, 3))
+        self._f = np.zeros((2, 3))
+        self.h_sq = np.zeros((2, 3))
+        self._tmp = np.empty((2, 3))
+        self._tmp_v = self._tmp[:, :, None]
+        # RBF inputs stored component-first so each copy writes a contiguous block.
+        self._x = np.empty((N_INPUTS, 2, 3))
+        self._xs = tuple(self._x[k] for k in range(N_INPUTS))
+        self._xv = self._x[:, :, :, None]
+        self._centres_t = np.ascontiguousarray(self.centres.transpose(2, 0, 1)[:, None])
+        self._d = np.empty((N_INPUTS, 2, 3, N_NEURONS))
+        self._h = np.empty((2, 3, N_NEURONS))
+        self._wh = np.empty((2, 3, N_NEURONS))
+
+    # -- last tick's signals, in error_unit -------------------------------------------
+    @property
+    def e1(self) -> np.ndarray:
+        """(2, 3) ``e1 = q - q_d`` of the last tick, ``error_unit``."""
+        return self._c * self._e1
+
+    @property
+    def e2(self) -> np.ndarray:
+        """(2, 3) ``e2 = qd - beta`` of the last tick, ``error_unit``/s."""
+        return self._c * self._e2
+
+    @property
+    def f_hat(self) -> np.ndarray:
+        """(2, 3) RBF estimate of ``F`` of the last tick, ``error_unit``/s^2."""
+        return self._c * self._f
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(2, 3, 5) current RBF weights, ``error_unit``/s^2."""
+        return self._c * self._w
+
+    @classmethod
+    def from_config(cls, params: Mapping[str, Any], physics: Any) -> RBFMFAC:
+        """Build from ``conf/controller/mfac.yaml`` or ``rbf_mfac.yaml``."""
+        allowed = {"name", "error_unit", "dt_s", "printed_sign", "rbf", *_GAIN_KEYS}
+        check_keys(params, allowed, "RBFMFAC")
+        constraint = {"a": "positive", "k1": "positive", "k2": "positive"}
+        gains = {}
+        for key in _GAIN_KEYS:
+            if key not in params:
+                raise ControllerConfigError(
+                    f"controller.{key}: missing (RBFMFAC needs {', '.join(_GAIN_KEYS)})"
+                )
+            gains[key] = per_joint(params[key], key, constraint.get(key, "nonnegative"))
+        rbf = dict(params.get("rbf") or {})
+        rbf_allowed = {"width", "input_unit", "centres_rad", "init_weight_std", "seed"}
+        unknown = sorted(set(rbf) - rbf_allowed)
+        if unknown:
+            raise ControllerConfigError(
+                f"controller.rbf.{unknown[0]}: not an RBF parameter; expected "
+                f"{', '.join(sorted(rbf_allowed))}"
+            )
+        printed = params.get("printed_sign", False)
+        if not isinstance(printed, bool):
+            raise ControllerConfigError(
+                f"controller.printed_sign={printed!r} must be true or false"
+            )
+        std = rbf.get("init_weight_std", 0.01)
+        if not (isinstance(std, int | float) and np.isfinite(std) and std >= 0):
+            raise ControllerConfigError(f"controller.rbf.init_weight_std={std!r} must be >= 0")
+        seed = rbf.get("seed", 0)
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            raise ControllerConfigError(f"controller.rbf.seed={seed!r} must be an integer")
+        input_unit = rbf.get("input_unit")
+        if input_unit is not None:
+            error_unit_scale(input_unit)  # validates
+        return cls(
+            **gains,
+            torque_limits_nm=per_joint(physics.torque_limits_nm(), "torque_limits_nm", "positive"),
+            centres_rad=_centres_array(rbf.get("centres_rad", DEFAULT_CENTRES_RAD)),
+            width=positive_scalar(rbf.get("width", 2.236), "rbf.width"),
+            error_unit=params.get("error_unit", "deg"),
+            rbf_input_unit=input_unit,
+            printed_sign=printed,
+            init_weight_std=float(std),
+            seed=seed,
+            dt_s=positive_scalar(params.get("dt_s", 0.001), "dt_s"),
+            name=params.get("name", "rbf_mfac"),
+        )
+
+    # -- gain scaling ------------------------------------------------------------------
+    def set_gain_scale(self, scale: np.ndarray) -> None:
+        """Scale ``k1, k2, K_r`` per joint type until the next call or :meth:`reset`.
+
+        Parameters
+        ----------
+        scale : (3, 3) factors, rows hip, knee, ankle, columns ``[k1, k2, K_r]``, each in
+            :data:`GAIN_SCALE_RANGE`.
+        """
+        s = np.asarray(scale, dtype=float)
+        if s.shape != (3, 3):
+            raise ValueError(f"gain scale must be shaped (3 joints, 3 gains), got {s.shape}")
+        lo, hi = GAIN_SCALE_RANGE
+        if not np.all(np.isfinite(s)) or s.min() < lo - 1e-9 or s.max() > hi + 1e-9:
+            raise ValueError(
+                f"gain scale must lie in [{lo}, {hi}], got {s.min():.6g}..{s.max():.6g}"
+            )
+        self.gain_scale[...] = s
+        self._apply_gain_scale()
+
+    def _apply_gain_scale(self) -> None:
+        np.multiply(self.k1_nominal, self.gain_scale[:, 0], out=self.k1)
+        np.multiply(self.k2_nominal, self.gain_scale[:, 1], out=self.k2)
+        np.multiply(self.k_r_nominal, self.gain_scale[:, 2], out=self.k_r)
+        # With e2 = de1 + k1 e1: -(+)k1 de1 - e1 - k2 e2 = -(1 + k1 k2) e1 - (k2 +(-) k1) de1.
+        np.multiply(self.k1, self.k2, out=self._k_e1)
+        self._k_e1 += 1.0
+        if self.printed_sign:
+            np.subtract(self.k2, self.k1, out=self._k_de1)
+        else:
+            np.add(self.k2, self.k1, out=self._k_de1)
+
+    # -- Controller protocol -----------------------------------------------------------
+    def reset(self) -> None:
+        """Restore the initial weights and unit gain scale."""
+        np.divide(self._w0, self._c, out=self._w)
+        self.gain_scale.fill(1.0)
+        self._apply_gain_scale()
+        for arr in (self._e1, self._de1, self._e2, self._f, self.h_sq):
+            arr.fill(0.0)
+
+    def torque(
+        self,
+        time_s: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        q_ref: np.ndarray,
+        qd_ref: np.ndarray,
+        qdd_ref: np.ndarray,
+    ) -> np.ndarray:
+        """Return the saturated ``(2, 3)`` torque in Nm and advance the weights one tick."""
+        e1, de1, e2, tmp = self._e1, self._de1, self._e2, self._tmp
+        np.subtract(q, q_ref, out=e1)
+        np.subtract(qd, qd_ref, out=de1)
+        np.multiply(self.k1, e1, out=e2)
+        e2 += de1  # e2 = qd - beta = de1 + k1 e1
+
+        # RBF activations h (2, 3, 5) of x = [q, qd, q_d, qd_d] in rbf_input_unit.
+        x0, x1, x2, x3 = self._xs
+        cx = self._cx
+        np.multiply(q, cx, out=x0)
+        np.multiply(qd, cx, out=x1)
+        np.multiply(q_ref, cx, out=x2)
+        np.multiply(qd_ref, cx, out=x3)
+        d, h, wh = self._d, self._h, self._wh
+        np.subtract(self._xv, self._centres_t, out=d)
+        np.square(d, out=d)
+        np.add.reduce(d, axis=0, out=h)
+        h *= self._neg_inv_2s2
+        np.exp(h, out=h)
+        np.multiply(self._w, h, out=wh)
+        np.add.reduce(wh, axis=2, out=self._f)
+        np.square(h, out=wh)
+        np.add.reduce(wh, axis=2, out=self.h_sq)
+
+        # tau = (c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2]
+        u = np.subtract(qdd_ref, self._f)
+        np.multiply(self._k_e1, e1, out=tmp)
+        u -= tmp
+        np.multiply(self._k_de1, de1, out=tmp)
+        u -= tmp
+        np.multiply(self.k_r, self.h_sq, out=tmp)
+        tmp *= e2
+        u -= tmp
+        u *= self._gain_out
+        np.minimum(u, self.torque_limits_nm, out=u)
+        np.maximum(u, self._neg_lim, out=u)
+
+        # W <- W + dt (lambda_A e2 h - eta W)
+        w = self._w
+        w *= self._decay
+        np.multiply(e2, self._adapt, out=tmp)
+        np.multiply(h, self._tmp_v, out=wh)
+        w += wh
+        return u

@@ -1,0 +1,465 @@
+"""Controller laws on toy plants, and building controllers from config.
+
+The toy plant (:class:`ToyPlant`) has three uncoupled joints per side,
+``J(q) q'' + G sin(q) = sat(tau) + d``, identical on both sides, and exposes the part of
+the :class:`sts_repro.task.SitToStandPhysics` interface the controllers use. It is exact
+for SMC's model (``closed_loop_dynamics``), so tests can add a known bounded mismatch.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from sts_repro.controllers import ControllerConfigError, build_controller
+from sts_repro.controllers.base import Controller
+from sts_repro.controllers.lqr import LQR, lqr_gains
+from sts_repro.controllers.pid import PID
+from sts_repro.controllers.rbf_mfac import RBFMFAC
+from sts_repro.controllers.smc import SMC
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf" / "controller"
+DEG = 180.0 / math.pi
+DT = 0.001
+
+
+class ToyPlant:
+    """Three uncoupled pendulum joints per side with posture-dependent inertia.
+
+    ``J(q) = J0 (1 + 0.5 cos q)`` so that the LQR design posture matters, and
+    ``b(q) = G sin(q)`` a gravity-like load. Both sides share one model (as the
+    symmetric closed-loop model of the real plant does) but carry their own state.
+    """
+
+    def __init__(
+        self,
+        inertia=(3.0, 2.0, 40.0),
+        gravity_nm=(20.0, 30.0, 60.0),
+        limits_nm=(150.0, 150.0, 100.0),
+        damping=(0.0, 0.0, 0.0),
+    ):
+        self.j0 = np.asarray(inertia, float)
+        self.g = np.asarray(gravity_nm, float)
+        self.damping = np.asarray(damping, float)
+        self.limits = np.asarray(limits_nm, float)
+        self.q = np.zeros((2, 3))
+        self.qd = np.zeros((2, 3))
+        self.forward_calls = 0
+
+    def inertia(self, q):
+        return self.j0 * (1.0 + 0.5 * np.cos(q))
+
+    def torque_limits_nm(self):
+        return self.limits.copy()
+
+    def closed_loop_dynamics(self):
+        return np.diag(self.inertia(self.q[0])), self.g * np.sin(self.q[0])
+
+    def set_posture(self, q3):
+        self.q[:] = q3
+        self.qd[:] = 0.0
+
+    def get_state(self):
+        return np.concatenate([self.q.ravel(), self.qd.ravel()])
+
+    def set_state(self, state):
+        self.q[:] = state[:6].reshape(2, 3)
+        self.qd[:] = state[6:].reshape(2, 3)
+
+    def forward(self):
+        self.forward_calls += 1
+
+    def step(self, tau, disturbance=0.0, dt=DT):
+        """Semi-implicit Euler, like MuJoCo's default integrator; returns applied torque."""
+        applied = np.clip(tau, -self.limits, self.limits)
+        qdd = (applied + disturbance - self.g * np.sin(self.q) - self.damping * self.qd) / (
+            self.inertia(self.q)
+        )
+        self.qd += dt * qdd
+        self.q += dt * self.qd
+        return applied
+
+
+def run(controller, plant, ref, disturbance=None, dt=DT):
+    """Closed loop at 1 kHz; ``ref(t) -> (q, qd, qdd)`` (3,) each. Returns time series."""
+    n = ref.n
+    out = {k: np.empty((n, 2, 3)) for k in ("q", "u", "e")}
+    controller.reset()
+    for i in range(n):
+        t = i * dt
+        q_ref, qd_ref, qdd_ref = ref(t)
+        u = controller.torque(t, plant.q.copy(), plant.qd.copy(), q_ref, qd_ref, qdd_ref)
+        out["q"][i] = plant.q
+        out["e"][i] = plant.q - q_ref
+        out["u"][i] = u
+        d = 0.0 if disturbance is None else disturbance(t)
+        plant.step(u, d, dt)
+    return out
+
+
+class SineRef:
+    """``q = q0 + A sin(2 pi f t)`` on all three joints (rad)."""
+
+    def __init__(self, q0, amp, freq_hz, duration_s):
+        self.q0, self.amp, self.w = (
+            np.asarray(q0, float),
+            np.asarray(amp, float),
+            2 * np.pi * freq_hz,
+        )
+        self.n = round(duration_s / DT)
+
+    def __call__(self, t):
+        s, c = math.sin(self.w * t), math.cos(self.w * t)
+        return (
+            self.q0 + self.amp * s,
+            self.amp * self.w * c,
+            -self.amp * self.w**2 * s,
+        )
+
+
+def load(name):
+    return OmegaConf.load(CONF_DIR / f"{name}.yaml")
+
+
+# -- LQR ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("unit_scale", [1.0, DEG])
+def test_lqr_gain_matches_double_integrator_closed_form(unit_scale):
+    # J q'' = u with x = [e, de], e = c q: the CARE has P12 = (J/c) sqrt(q1 r) and
+    # K = [sqrt(q1/r), sqrt(q2/r + 2 (J/c) sqrt(q1/r))].
+    inertia = np.array([1.0, 2.5, 0.3])
+    q1, q2, r = (
+        np.array([4000.0, 2000.0, 1000.0]),
+        np.array([50.0, 0.0, 15.0]),
+        np.array([0.01, 0.01, 0.1]),
+    )
+    k = lqr_gains(inertia, q1, q2, r, unit_scale=unit_scale)
+    k_e = np.sqrt(q1 / r)
+    k_de = np.sqrt(q2 / r + 2.0 * (inertia / unit_scale) * k_e)
+    np.testing.assert_allclose(k[:, 0], k_e, rtol=1e-9)
+    np.testing.assert_allclose(k[:, 1], k_de, rtol=1e-9)
+    # The unit-J case is the textbook double integrator.
+    k1 = lqr_gains([1.0], [9.0], [4.0], [1.0])
+    np.testing.assert_allclose(k1, [[3.0, math.sqrt(4.0 + 6.0)]], rtol=1e-9)
+
+
+def test_lqr_discrete_design_approaches_continuous_at_1khz():
+    args = (np.array([3.0, 20.0, 40.0]), [4000.0] * 3, [50.0] * 3, [0.01] * 3)
+    kc = lqr_gains(*args, unit_scale=1.0)
+    kd = lqr_gains(*args, unit_scale=1.0, dt_s=DT)
+    np.testing.assert_allclose(kd, kc, rtol=0.05)
+    assert not np.allclose(kd, kc, rtol=1e-6)
+
+
+def test_lqr_designs_on_plant_inertia_at_stated_posture_and_restores_state():
+    plant = ToyPlant()
+    plant.q[:] = 0.3
+    before = plant.get_state()
+    cfg = load("lqr")
+    cfg.design_posture_deg = {"hip": 90.0, "knee": 60.0, "ankle": 0.0}
+    ctrl = build_controller(cfg, plant)
+    assert isinstance(ctrl, LQR)
+    expected = plant.inertia(np.deg2rad([90.0, 60.0, 0.0]))
+    np.testing.assert_allclose(ctrl.design_inertia_kgm2, expected)
+    np.testing.assert_array_equal(plant.get_state(), before)
+    assert plant.forward_calls >= 1
+    # u = -K c (q - q_ref): a +1 deg hip error gives -K_e(hip) Nm at zero rate.
+    q = np.zeros((2, 3))
+    q[:, 0] = np.deg2rad(1.0)
+    u = ctrl.torque(0.0, q, np.zeros((2, 3)), np.zeros(3), np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(u[:, 0], -ctrl.gains[0, 0])
+    np.testing.assert_allclose(u[:, 1:], 0.0)
+
+
+def test_lqr_regulates_toy_plant():
+    plant = ToyPlant(gravity_nm=(0.0, 0.0, 0.0))
+    ctrl = build_controller(load("lqr"), plant)
+    plant.q[:] = np.deg2rad(5.0)
+    ref = SineRef([0.0] * 3, [0.0] * 3, 0.0, 2.0)
+    out = run(ctrl, plant, ref)
+    assert np.all(np.abs(out["e"][-1]) < np.deg2rad(0.01))
+
+
+# -- SMC ---------------------------------------------------------------------------------
+
+
+def test_smc_reaches_and_stays_in_boundary_layer_under_bounded_disturbance():
+    plant = ToyPlant(inertia=(3.0, 2.0, 5.0), gravity_nm=(40.0, 60.0, 80.0))
+    params = {
+        "_target_": "sts_repro.controllers.smc.SMC",
+        "name": "smc",
+        "error_unit": "deg",
+        "lam": {"hip": 3.0, "knee": 5.0, "ankle": 8.0},
+        "k": {"hip": 30.0, "knee": 20.0, "ankle": 10.0},
+        "phi": {"hip": 5.0, "knee": 5.0, "ankle": 2.0},
+    }
+    ctrl = build_controller(params, plant)
+    assert isinstance(ctrl, SMC)
+    k = np.array([30.0, 20.0, 10.0])
+    d_max = 0.5 * k  # bounded disturbance below the switching gain
+    ref = SineRef([0.8, 0.8, 0.1], [0.3, 0.3, 0.05], 0.2, 3.0)
+    plant.set_posture(ref(0.0)[0] + np.deg2rad([4.0, -4.0, 2.0]))  # start outside the layer
+
+    def disturbance(t):
+        return d_max * math.sin(7.0 * t + 0.5) * np.array([[1.0], [-1.0]])
+
+    ctrl.reset()
+    sigma = np.empty((ref.n, 2, 3))
+    for i in range(ref.n):
+        t = i * DT
+        q_ref, qd_ref, qdd_ref = ref(t)
+        sigma[i] = ctrl.sliding_variable(plant.q, plant.qd, q_ref, qd_ref)
+        u = ctrl.torque(t, plant.q.copy(), plant.qd.copy(), q_ref, qd_ref, qdd_ref)
+        plant.step(u, disturbance(t))
+    assert np.all(np.abs(sigma[0]) > 1.0)
+    # Reaching: |s| falls at least at (K - d_max)/J outside the layer (c s in deg/s).
+    s0 = np.abs(sigma[0]) * np.array([5.0, 5.0, 2.0])  # |s| in deg/s
+    j_max = plant.j0 * 1.5
+    t_reach = s0 * j_max / (DEG * (k - d_max))
+    i_reach = np.ceil(t_reach.max() / DT).astype(int) + 1
+    assert i_reach < ref.n // 2
+    inside = np.abs(sigma[i_reach:]) <= 1.0 + 1e-6
+    assert inside.all(), f"left the boundary layer at {np.argwhere(~inside)[0]}"
+
+
+def test_smc_equivalent_control_cancels_the_model():
+    # Exactly on the surface with the plant's own model, u = u_eq, so q'' = q''_ref - lam de.
+    plant = ToyPlant()
+    ctrl = build_controller(load("smc"), plant)
+    plant.q[:] = [0.5, 0.9, 0.1]
+    q_ref, qd_ref, qdd_ref = np.array([0.5, 0.9, 0.1]), np.zeros(3), np.array([1.0, -2.0, 0.5])
+    u = ctrl.torque(0.0, plant.q, plant.qd, q_ref, qd_ref, qdd_ref)
+    m, b = plant.closed_loop_dynamics()
+    np.testing.assert_allclose(u, np.broadcast_to(m @ qdd_ref + b, (2, 3)))
+
+
+# -- PID ---------------------------------------------------------------------------------
+
+
+def _pid_windup_run(anti_windup):
+    """A load beyond the torque limit holds the joint 7.6 deg off its set point for 2 s,
+    then drops. Returns the time from the error's sign change (the joint crossing the set
+    point on its way back) until it stays within 0.1 deg, in s."""
+    plant = ToyPlant(
+        inertia=(3.0, 3.0, 3.0),
+        gravity_nm=(0.0, 0.0, 0.0),
+        limits_nm=(20.0, 20.0, 20.0),
+        damping=(5.0, 5.0, 5.0),
+    )
+    spring = 100.0  # Nm/rad passive stiffness keeps the loaded joint bounded
+    params = dict(load("pid"))
+    params["anti_windup"] = anti_windup
+    ctrl = build_controller(params, plant)
+    assert isinstance(ctrl, PID)
+    n, t_drop = 6000, 2000
+    e = np.empty(n)
+    sat = np.empty(n, dtype=bool)
+    zero = np.zeros(3)
+    ctrl.reset()
+    for i in range(n):
+        u = ctrl.torque(i * DT, plant.q.copy(), plant.qd.copy(), zero, zero, zero)
+        e[i] = -plant.q[0, 0] * DEG  # e = q_ref - q, deg
+        sat[i] = abs(u[0, 0]) >= 20.0
+        load_nm = -30.0 if i < t_drop else 0.0
+        plant.step(u, load_nm - spring * plant.q)
+    assert e[t_drop - 1] > 5.0 and sat[t_drop // 2 : t_drop].all()  # saturated under load
+    flip = t_drop + int(np.argmax(e[t_drop:] < 0.0))
+    assert e[flip] < 0.0, "error never changed sign"
+    outside = np.nonzero(np.abs(e[flip:]) > 0.1)[0]
+    return (outside[-1] + 1) * DT if outside.size else 0.0
+
+
+def test_pid_anti_windup_recovers_after_error_sign_change():
+    recover_clamped = _pid_windup_run("clamping")
+    recover_plain = _pid_windup_run("none")
+    assert recover_clamped < 0.5
+    # The same PID without anti-windup takes seconds to unwind: the test can fail.
+    assert recover_plain > 2.0
+
+
+# -- RBF-MFAC ----------------------------------------------------------------------------
+
+
+def _mfac_on_double_integrator(printed_sign):
+    """Max |e| (deg) per 0.5 s window of a 3 s sine on ``J q'' = tau``."""
+    plant = ToyPlant(inertia=(3.0, 2.0, 40.0), gravity_nm=(0.0, 0.0, 0.0))
+    plant.j0 = plant.j0 / 1.5  # J(q) ~= J0 at small q
+    cfg = load("rbf_mfac")
+    cfg.printed_sign = printed_sign
+    ctrl = build_controller(cfg, plant)
+    ref = SineRef([0.0] * 3, [0.2, 0.2, 0.05], 0.3, 3.0)
+    out = run(ctrl, plant, ref)
+    err = np.abs(out["e"]).reshape(6, 500, 6).max(axis=(1, 2)) * DEG
+    return np.where(np.isfinite(err), err, np.inf)
+
+
+def test_rbf_mfac_derived_sign_tracks_printed_sign_diverges():
+    # Printed +k1 de1 leaves -(k2 - k1) de1 in a*tau: negative damping for k2 < k1.
+    derived = _mfac_on_double_integrator(False)
+    printed = _mfac_on_double_integrator(True)
+    assert derived.max() < 0.5
+    assert derived[-1] < 0.1
+    assert printed[-1] > 20.0
+    assert printed[-1] > 3.0 * printed[0]  # growing, not a large bounded error
+
+
+def test_rbf_mfac_gain_scale_validated_held_and_reset():
+    ctrl = build_controller(load("rbf_mfac"), ToyPlant())
+    assert isinstance(ctrl, RBFMFAC)
+    scale = np.array([[0.5, 1.0, 1.5], [1.2, 0.8, 1.0], [1.0, 1.0, 0.5]])
+    ctrl.set_gain_scale(scale)
+    np.testing.assert_allclose(ctrl.k1, ctrl.k1_nominal * scale[:, 0])
+    np.testing.assert_allclose(ctrl.k2, ctrl.k2_nominal * scale[:, 1])
+    np.testing.assert_allclose(ctrl.k_r, ctrl.k_r_nominal * scale[:, 2])
+    q = np.zeros((2, 3))
+    ctrl.torque(0.0, q, q, np.zeros(3), np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(ctrl.k1, ctrl.k1_nominal * scale[:, 0])  # held
+    for bad in (np.full((3, 3), 1.6), np.full((3, 3), 0.4), np.ones(3), np.full((3, 3), np.nan)):
+        with pytest.raises(ValueError):
+            ctrl.set_gain_scale(bad)
+    ctrl.reset()
+    np.testing.assert_allclose(ctrl.gain_scale, 1.0)
+    np.testing.assert_allclose(ctrl.k1, ctrl.k1_nominal)
+
+
+def test_rbf_mfac_initial_weights_deterministic_and_restored_on_reset():
+    plant = ToyPlant()
+    a, b = build_controller(load("mfac"), plant), build_controller(load("mfac"), plant)
+    np.testing.assert_array_equal(a.weights, b.weights)
+    np.testing.assert_array_equal(a.weights[0], a.weights[1])  # same on both sides
+    w0 = a.weights
+    assert 0.0 < np.abs(w0).max() < 0.1
+    cfg = load("mfac")
+    cfg.rbf.seed = 1
+    assert not np.array_equal(build_controller(cfg, plant).weights, w0)
+    ref = SineRef([0.5] * 3, [0.1] * 3, 0.5, 0.2)
+    run(a, plant, ref)
+    assert not np.allclose(a.weights, w0)
+    a.reset()
+    np.testing.assert_array_equal(a.weights, w0)
+
+
+@pytest.mark.parametrize("input_unit", ["deg", "rad"])
+def test_rbf_mfac_matches_a_direct_transcription_of_the_equations(input_unit):
+    # One tick against a plain per-joint transcription of Eqs. 3-24, errors in degrees.
+    plant = ToyPlant()
+    cfg = load("rbf_mfac")
+    cfg.rbf.input_unit = input_unit
+    cfg.rbf.init_weight_std = 50.0  # make W^T h visible in the torque
+    ctrl = build_controller(cfg, plant)
+    rng = np.random.default_rng(3)
+    q, qd = rng.normal(0.5, 0.2, (2, 3)), rng.normal(0.0, 0.2, (2, 3))
+    q_ref, qd_ref, qdd_ref = rng.normal(0.5, 0.2, 3), rng.normal(0, 0.2, 3), rng.normal(0, 1, 3)
+    w = ctrl.weights.copy()
+    u = ctrl.torque(0.0, q, qd, q_ref, qd_ref, qdd_ref)
+    c = DEG
+    h_max = 0.0
+    for s in range(2):
+        for j in range(3):
+            cx = c if input_unit == "deg" else 1.0
+            x = cx * np.array([q[s, j], qd[s, j], q_ref[j], qd_ref[j]])
+            h = np.exp(-np.sum((x - ctrl.centres[j]) ** 2, axis=1) / (2 * 2.236**2))
+            h_max = max(h_max, h.max())
+            e1 = c * (q[s, j] - q_ref[j])
+            de1 = c * (qd[s, j] - qd_ref[j])
+            k1, k2, kr, a = ctrl.k1[j], ctrl.k2[j], ctrl.k_r[j], ctrl.a[j]
+            e2 = c * qd[s, j] - (c * qd_ref[j] - k1 * e1)
+            tau_eq = (c * qdd_ref[j] - w[s, j] @ h - k1 * de1 - e1 - k2 * e2) / a
+            tau_r = -kr * (h @ h) * e2 / a
+            lim = plant.limits[j]
+            assert u[s, j] == pytest.approx(np.clip(tau_eq + tau_r, -lim, lim), rel=1e-9)
+            w_next = w[s, j] + DT * (ctrl.lambda_a[j] * e2 * h - ctrl.eta[j] * w[s, j])
+            np.testing.assert_allclose(ctrl.weights[s, j], w_next, rtol=1e-9)
+    if input_unit == "rad":
+        assert h_max > 0.5  # the RBF terms took part
+
+
+# -- building from config ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("path", sorted(CONF_DIR.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_controller_yaml_builds(path):
+    cfg = OmegaConf.load(path)
+    ctrl = build_controller(cfg, ToyPlant())
+    assert isinstance(ctrl, Controller)
+    assert ctrl.name == cfg.name
+    q = np.full((2, 3), 0.4)
+    u = ctrl.torque(0.0, q, np.zeros((2, 3)), np.full(3, 0.5), np.zeros(3), np.zeros(3))
+    assert u.shape == (2, 3) and np.all(np.isfinite(u))
+    ctrl.reset()
+
+
+def test_error_unit_degrees_scales_the_gains_by_180_over_pi():
+    plant = ToyPlant()
+    cfg = load("pid")
+    deg = build_controller(cfg, plant)
+    cfg.error_unit = "rad"
+    rad = build_controller(cfg, plant)
+    q = np.full((2, 3), 0.01)
+    args = (np.zeros(3), np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(
+        deg.torque(0.0, q, q * 0, *args), DEG * rad.torque(0.0, q, q * 0, *args)
+    )
+
+
+@pytest.mark.parametrize(
+    ("target", "match"),
+    [
+        ("os.system", "os.system"),
+        ("sts_repro.controllers.pid.Nope", "sts_repro.controllers.pid.Nope"),
+    ],
+)
+def test_build_controller_rejects_unknown_target(target, match):
+    cfg = load("pid")
+    cfg._target_ = target
+    with pytest.raises(ControllerConfigError, match=match):
+        build_controller(cfg, ToyPlant())
+
+
+def test_build_controller_rejects_unknown_name_without_target():
+    with pytest.raises(ControllerConfigError, match="'bangbang'"):
+        build_controller({"name": "bangbang"}, ToyPlant())
+
+
+@pytest.mark.parametrize(
+    ("name", "key", "value"),
+    [
+        ("pid", "kp", 0.0),
+        ("pid", "ki", -1.0),
+        ("lqr", "r", 0.0),
+        ("lqr", "q_pos", -5.0),
+        ("smc", "phi", 0.0),
+        ("smc", "lam", -3.0),
+        ("mfac", "a", 0.0),
+        ("rbf_mfac", "k2", -1.0),
+    ],
+)
+def test_build_controller_rejects_non_positive_gains(name, key, value):
+    cfg = load(name)
+    cfg[key].knee = value
+    with pytest.raises(ControllerConfigError, match=rf"controller\.{key}\.knee"):
+        build_controller(cfg, ToyPlant())
+
+
+def test_build_controller_errors_name_the_key():
+    cfg = load("pid")
+    cfg.kq = {"hip": 1, "knee": 1, "ankle": 1}
+    with pytest.raises(ControllerConfigError, match="controller.kq"):
+        build_controller(cfg, ToyPlant())
+    cfg = load("pid")
+    del cfg.kd["ankle"]
+    with pytest.raises(ControllerConfigError, match="controller.kd: missing joint 'ankle'"):
+        build_controller(cfg, ToyPlant())
+    cfg = load("pid")
+    cfg.error_unit = "grad"
+    with pytest.raises(ControllerConfigError, match="error_unit='grad'"):
+        build_controller(cfg, ToyPlant())
+    cfg = load("mfac")
+    cfg.rbf.centres_rad.hip = [0.0, 1.0]
+    with pytest.raises(ControllerConfigError, match="centres_rad.hip"):
+        build_controller(cfg, ToyPlant())
