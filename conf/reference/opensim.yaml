@@ -1,0 +1,20 @@
+# An OpenSim inverse-kinematics .mot file as the source (sts_repro/reference/opensim.py).
+defaults:
+  - common
+  - _self_
+
+source: opensim
+opensim:
+  # Relative paths resolve against the directory `make` runs in; the recording lives
+  # beside the repository and is never copied into it.
+  path: ../shared/data/opensim/STS1_first_rise.mot
+  side: right             # right | left | mean (of both sides)
+  in_degrees: null        # null: read inDegrees from the header; true/false overrides it
+  signs: {hip: 1, knee: 1, ankle: 1}   # q_model = sign * q_opensim (gait2392's knee: -1)
+  window:                 # rise window in the file's time, s; null: detected
+    start_s: null
+    end_s: null
+  detect:
+    onset_speed_deg_s: 10.0   # trunk-flexion onset: hip flexion slower than this before it
+    upright_knee_deg: 20.0    # the first knee / hip minimum after seat-off must be below
+    upright_hip_deg: 20.0

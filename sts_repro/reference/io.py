@@ -1,0 +1,155 @@
+"""Saving and loading the reference artifact (``reference.npz``), written atomically.
+
+The artifact holds the arrays of :class:`~sts_repro.reference.trajectory.Reference`
+under the keys ``t`` (s), ``q`` (rad), ``qd`` (rad/s), ``qdd`` (rad/s^2) and ``phase``
+(indices into :data:`~sts_repro.reference.trajectory.PHASES`), plus ``format_version``
+(:data:`~sts_repro.reference.trajectory.FORMAT_VERSION`), ``source`` (how it was made)
+and ``meta`` (a JSON object: events, settings, checks).
+
+Every problem with reference input, whether an OpenSim file, an artifact or a setting,
+raises :class:`ReferenceDataError`, whose message is one line naming the file and
+the problem.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from sts_repro.reference.trajectory import FORMAT_VERSION, PHASES, Reference
+
+REQUIRED_KEYS: tuple[str, ...] = ("format_version", "source", "t", "q", "qd", "qdd", "phase")
+
+
+class ReferenceDataError(ValueError):
+    """Bad reference input: the message is one line naming the file (or key) and the problem."""
+
+
+def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
+    """Write a file through ``write(fileobj)`` into a temporary sibling, then rename it.
+
+    A reader never sees a half-written file, and a failing ``write`` leaves any earlier
+    version of ``path`` untouched (``os.replace`` is atomic on one file system).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def validate_reference(ref: Reference, where: str = "reference") -> None:
+    """Check shapes, finiteness, time order and phase range; raise :class:`ReferenceDataError`."""
+    t = np.asarray(ref.t)
+    n = t.shape[0] if t.ndim == 1 else -1
+    if n < 2:
+        raise ReferenceDataError(f"{where}: 't' must be 1-D with at least 2 samples, got {t.shape}")
+    for key in ("q", "qd", "qdd"):
+        arr = np.asarray(getattr(ref, key))
+        if arr.shape != (n, 3):
+            raise ReferenceDataError(f"{where}: {key!r} has shape {arr.shape}, expected ({n}, 3)")
+    for key in ("t", "q", "qd", "qdd"):
+        arr = np.asarray(getattr(ref, key), dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise ReferenceDataError(f"{where}: {key!r} contains NaN or infinite values")
+    if np.any(np.diff(t) <= 0):
+        raise ReferenceDataError(f"{where}: 't' is not strictly increasing")
+    phase = np.asarray(ref.phase)
+    if phase.shape != (n,):
+        raise ReferenceDataError(f"{where}: 'phase' has shape {phase.shape}, expected ({n},)")
+    if not np.issubdtype(phase.dtype, np.integer):
+        raise ReferenceDataError(f"{where}: 'phase' must be integers, got {phase.dtype}")
+    if phase.min() < 0 or phase.max() >= len(PHASES):
+        raise ReferenceDataError(f"{where}: 'phase' values must be in 0..{len(PHASES) - 1}")
+
+
+def save_reference(
+    path: str | os.PathLike, ref: Reference, meta: Mapping[str, Any] | None = None
+) -> Path:
+    """Write ``ref`` to ``path`` (an ``.npz``) atomically.
+
+    Parameters
+    ----------
+    path : destination file.
+    ref : the reference; validated first, so a bad one writes nothing.
+    meta : JSON-serializable details; ``meta["source"]`` (default ``"unknown"``) is also
+        stored as the top-level ``source`` key.
+    """
+    validate_reference(ref, where=str(path))
+    meta = dict(meta or {})
+    source = str(meta.get("source", "unknown"))
+    arrays = {
+        "format_version": np.asarray(FORMAT_VERSION, dtype=np.int64),
+        "source": np.asarray(source),
+        "t": np.asarray(ref.t, dtype=np.float64),
+        "q": np.asarray(ref.q, dtype=np.float64),
+        "qd": np.asarray(ref.qd, dtype=np.float64),
+        "qdd": np.asarray(ref.qdd, dtype=np.float64),
+        "phase": np.asarray(ref.phase, dtype=np.int64),
+        "meta": np.asarray(json.dumps(meta, sort_keys=True, default=_json_default)),
+    }
+    return atomic_write(path, lambda fh: np.savez(fh, **arrays))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON-serializable: {type(obj).__name__}")
+
+
+def _open_npz(path: str | os.PathLike) -> np.lib.npyio.NpzFile:
+    path = Path(path)
+    if not path.is_file():
+        raise ReferenceDataError(f"{path}: no such reference file (run `make reference` first)")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except Exception as exc:  # zip, header or pickle errors all mean "not our artifact"
+        raise ReferenceDataError(f"{path}: not a readable .npz file ({exc})") from exc
+    missing = [k for k in REQUIRED_KEYS if k not in data.files]
+    if missing:
+        raise ReferenceDataError(f"{path}: missing key {missing[0]!r}")
+    version = int(data["format_version"])
+    if version != FORMAT_VERSION:
+        raise ReferenceDataError(
+            f"{path}: format_version {version}, this code reads {FORMAT_VERSION} "
+            "(regenerate it with `make reference`)"
+        )
+    return data
+
+
+def load_reference(path: str | os.PathLike) -> Reference:
+    """Read a reference artifact; refuse another format version, a missing key or bad arrays."""
+    with _open_npz(path) as data:
+        ref = Reference(
+            t=np.array(data["t"], dtype=np.float64),
+            q=np.array(data["q"], dtype=np.float64),
+            qd=np.array(data["qd"], dtype=np.float64),
+            qdd=np.array(data["qdd"], dtype=np.float64),
+            phase=np.array(data["phase"]),
+        )
+    validate_reference(ref, where=str(path))
+    return ref
+
+
+def load_reference_meta(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``source`` and the ``meta`` JSON of a reference artifact, as one dict."""
+    with _open_npz(path) as data:
+        meta = json.loads(str(data["meta"])) if "meta" in data.files else {}
+        meta["source"] = str(data["source"])
+    return meta

@@ -1,0 +1,282 @@
+"""The reference stage: build the 1 kHz sit-to-stand reference and check it on the plant.
+
+``run(cfg)`` reads the ``reference`` config node (source ``synthetic`` or ``opensim``),
+applies the paper's processing (:mod:`sts_repro.reference.processing`), labels the
+phases (:mod:`sts_repro.reference.phases`) and writes, under ``paths.reference_dir``:
+
+- ``reference.npz``: ``t``, ``q``, ``qd``, ``qdd``, ``phase``, ``format_version``,
+  ``source``, ``meta`` (see :mod:`sts_repro.reference.io`);
+- ``reference.csv``: the same columns, radians (names carry the units);
+- ``reference_fig3.png`` / ``.pdf``: angles and velocities over the cycle with the phases
+  (the paper's Fig. 3).
+
+All files are rendered in memory first and each is written atomically, so a failing
+run leaves no partial artifact. The stage also checks the reference on the plant, in
+the static sense (each sample as a posture at rest): how far the whole-body centre of
+mass leaves the feet after seat-off, and the torques holding each posture needs,
+``b(q)`` of :meth:`~sts_repro.task.SitToStandPhysics.closed_loop_dynamics` at zero
+velocity (per side, gravity only).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sts_repro.joints import JOINTS
+from sts_repro.reference.io import ReferenceDataError, atomic_write, save_reference
+from sts_repro.reference.opensim import OpenSimSettings, opensim_kinematics
+from sts_repro.reference.phases import PhaseRule, detect_phase_events, label_phases
+from sts_repro.reference.processing import ProcessingSettings, process_kinematics
+from sts_repro.reference.synthetic import BalanceModel, SyntheticSettings, synthetic_cycle
+from sts_repro.reference.trajectory import PHASES, Reference
+
+SOURCES = ("synthetic", "opensim")
+
+
+@dataclass(frozen=True)
+class StaticCheck:
+    """The reference held as postures on the plant, from seat-off on."""
+
+    com_outside_feet_m: float  # largest distance of the COM outside [heel, toe] (0 inside)
+    com_from_ankle_m: float  # largest |COM x - ankle x|
+    com_x_range_m: tuple[float, float]
+    support_x_m: tuple[float, float]
+    static_torque_nm: np.ndarray  # (3,) max |b| per joint, per side
+    static_torque_time_s: np.ndarray  # (3,) when it occurs
+    torque_limit_nm: np.ndarray  # (3,)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "com_outside_feet_m": self.com_outside_feet_m,
+            "com_from_ankle_m": self.com_from_ankle_m,
+            "com_x_range_m": list(self.com_x_range_m),
+            "support_x_m": list(self.support_x_m),
+            "static_torque_nm": dict(zip(JOINTS, self.static_torque_nm.tolist(), strict=True)),
+            "static_torque_time_s": dict(
+                zip(JOINTS, self.static_torque_time_s.tolist(), strict=True)
+            ),
+            "torque_limit_nm": dict(zip(JOINTS, self.torque_limit_nm.tolist(), strict=True)),
+        }
+
+
+def static_check(physics, ref: Reference, seat_off_index: int) -> StaticCheck:
+    """Centre of mass and static joint torques of every sample from ``seat_off_index`` on."""
+    heel, toe = (float(v) for v in physics.support_x_range())
+    idx = np.arange(seat_off_index, len(ref))
+    com_x = np.empty(idx.size)
+    ankle_x = np.empty(idx.size)
+    torque = np.empty((idx.size, 3))
+    ankle_anchor = physics.named.data.xanchor
+    for n, i in enumerate(idx):
+        physics.set_posture(ref.q[i])  # at rest: b is gravity (and passive-free) only
+        com_x[n] = physics.center_of_mass()[0]
+        ankle_x[n] = ankle_anchor["ankle_l"][0]
+        torque[n] = physics.closed_loop_dynamics()[1]
+    outside = np.maximum(0.0, np.maximum(heel - com_x, com_x - toe))
+    peak = np.argmax(np.abs(torque), axis=0)
+    return StaticCheck(
+        com_outside_feet_m=float(outside.max()),
+        com_from_ankle_m=float(np.max(np.abs(com_x - ankle_x))),
+        com_x_range_m=(float(com_x.min()), float(com_x.max())),
+        support_x_m=(heel, toe),
+        static_torque_nm=np.abs(torque[peak, np.arange(3)]),
+        static_torque_time_s=ref.t[idx[peak]],
+        torque_limit_nm=np.asarray(physics.torque_limits_nm(), dtype=float),
+    )
+
+
+def build_reference(cfg: Mapping, physics) -> tuple[Reference, dict[str, Any]]:
+    """The reference of ``cfg.reference`` and what is known about how it was made.
+
+    Returns the reference and a meta dict with ``source``, ``seat_off_index``, the
+    phase start times and source details (the OpenSim file and window, or the synthetic
+    cycle's balance at seat-off).
+    """
+    rcfg = cfg["reference"]
+    source = str(rcfg["source"])
+    if source not in SOURCES:
+        raise ReferenceDataError(f"reference.source={source!r}: expected one of {SOURCES}")
+    settings = ProcessingSettings.from_config(rcfg)
+    rule = PhaseRule.from_config(rcfg.get("phases"))
+    meta: dict[str, Any] = {
+        "source": source,
+        "processing": {
+            "cutoff_hz": settings.cutoff_hz,
+            "filter_order": settings.filter_order,
+            "duration_s": settings.duration_s,
+            "rate_hz": settings.rate_hz,
+            "derivatives": "cubic spline through the filtered raw samples",
+        },
+    }
+    seat_off_index = None
+    if source == "synthetic":
+        syn = SyntheticSettings.from_config(rcfg["synthetic"])
+        cycle = synthetic_cycle(syn, BalanceModel(physics))
+        kin, window = process_kinematics(cycle.t, cycle.q, settings, None, "synthetic cycle")
+        seat_off_index = int(round(syn.seat_off * (len(kin.t) - 1)))
+        req = cycle.requirement
+        meta["synthetic"] = {
+            "raw_samples": len(cycle.t),
+            "seat_off_hip_needed_deg": req.hip_needed_deg,
+            "seat_off_com_reach_m": req.reach_x_m,
+            "seat_off_com_target_m": req.target_x_m,
+            "com_target_behind_heel_m": cycle.com_behind_heel_m,
+        }
+    else:
+        os_settings = OpenSimSettings.from_config(rcfg["opensim"])
+        kin, window = opensim_kinematics(os_settings, settings)
+        meta["opensim"] = {
+            "path": str(os_settings.path),
+            "side": os_settings.side,
+            "signs": list(os_settings.signs),
+        }
+    meta["window_s"] = list(window)
+    events = detect_phase_events(kin.q, kin.qd, rule, seat_off_index)
+    ref = Reference(kin.t, kin.q, kin.qd, kin.qdd, label_phases(events, len(kin.t)))
+    meta["seat_off_index"] = events.seat_off
+    meta["phase_start_s"] = events.times_s(kin.t)
+    return ref, meta
+
+
+def reference_csv(ref: Reference) -> bytes:
+    """CSV text of the reference: time, angles, velocities, accelerations (rad), phase."""
+    columns = {"t_s": ref.t}
+    for key, unit in (("q", "rad"), ("qd", "rad_s"), ("qdd", "rad_s2")):
+        arr = getattr(ref, key)
+        for j, joint in enumerate(JOINTS):
+            columns[f"{joint}_{key}_{unit}"] = arr[:, j]
+    names = list(columns)
+    body = np.column_stack([columns[n] for n in names])
+    out = io.StringIO()
+    out.write(",".join(names + ["phase", "phase_name"]) + "\n")
+    for row, p in zip(body, ref.phase, strict=True):
+        out.write(",".join(f"{v:.9g}" for v in row) + f",{int(p)},{PHASES[p]}\n")
+    return out.getvalue().encode()
+
+
+def reference_figure(ref: Reference, seat_off_index: int, title: str) -> dict[str, bytes]:
+    """The paper's Fig. 3: (a) joint angles, (b) angular velocities, phases shaded.
+
+    Rendered off-screen with matplotlib's Agg canvas (no pyplot state), to PNG and PDF.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, sharex=True)
+    colors = ("#cfd8dc", "#ffe0b2", "#c8e6c9", "#bbdefb", "#e1bee7")
+    series = ((np.rad2deg(ref.q), "angle (deg)"), (np.rad2deg(ref.qd), "velocity (deg/s)"))
+    for ax, (values, label), tag in zip(axes, series, ("(a)", "(b)"), strict=True):
+        for p, name in enumerate(PHASES):
+            inside = np.nonzero(ref.phase == p)[0]
+            if inside.size:
+                ax.axvspan(ref.t[inside[0]], ref.t[inside[-1]], color=colors[p], lw=0)
+                if ax is axes[0]:
+                    mid = 0.5 * (ref.t[inside[0]] + ref.t[inside[-1]])
+                    ax.text(
+                        mid,
+                        1.01,
+                        name,
+                        transform=ax.get_xaxis_transform(),
+                        ha="center",
+                        va="bottom",
+                        fontsize=8,
+                    )
+        for j, joint in enumerate(JOINTS):
+            ax.plot(ref.t, values[:, j], label=joint)
+        ax.axvline(ref.t[seat_off_index], color="k", ls="--", lw=0.8, label="seat-off")
+        ax.set_ylabel(label)
+        ax.text(0.01, 0.95, tag, transform=ax.transAxes, va="top")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].set_xlabel("time (s)")
+    fig.suptitle(title, fontsize=10)
+    out = {}
+    for fmt in ("png", "pdf"):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=fmt, dpi=150)
+        out[fmt] = buf.getvalue()
+    return out
+
+
+def summary_lines(ref: Reference, meta: Mapping[str, Any], check: StaticCheck) -> list[str]:
+    """What the stage prints: the reference's landmarks and its static check."""
+    deg = np.rad2deg(ref.q)
+    so = int(meta["seat_off_index"])
+
+    def angles(row: np.ndarray) -> str:
+        return ", ".join(f"{j} {v:.1f}" for j, v in zip(JOINTS, row, strict=True))
+
+    lines = [
+        f"reference: source={meta['source']}, {len(ref)} samples, {ref.duration_s:g} s "
+        f"at {1.0 / ref.dt_s:g} Hz",
+        f"  start (deg):    {angles(deg[0])}",
+        f"  seat-off (deg): {angles(deg[so])} at {ref.t[so]:.2f} s",
+        f"  peak (deg):     {angles(deg.max(axis=0))}",
+        f"  end (deg):      {angles(deg[-1])}",
+        "  phases start (s): "
+        + ", ".join(f"{k} {v:.2f}" for k, v in meta["phase_start_s"].items() if k in PHASES),
+        f"  after seat-off: COM outside the feet by at most {check.com_outside_feet_m:.4f} m "
+        f"(support x {check.support_x_m[0]:.3f}..{check.support_x_m[1]:.3f} m, COM x "
+        f"{check.com_x_range_m[0]:.3f}..{check.com_x_range_m[1]:.3f} m); "
+        f"max |COM - ankle| {check.com_from_ankle_m:.4f} m",
+        "  static torque per side after seat-off, max |tau| (Nm): "
+        + ", ".join(
+            f"{j} {v:.1f} at {t:.2f} s (limit {lim:.0f})"
+            for j, v, t, lim in zip(
+                JOINTS,
+                check.static_torque_nm,
+                check.static_torque_time_s,
+                check.torque_limit_nm,
+                strict=True,
+            )
+        ),
+    ]
+    return lines
+
+
+def run(cfg: Mapping) -> dict[str, Any]:
+    """Build, check and write the reference; return paths, meta and the check numbers.
+
+    Raises
+    ------
+    ReferenceDataError
+        For bad input (OpenSim file, settings); nothing is written then.
+    """
+    from sts_repro.task import SitToStandPhysics
+
+    physics = SitToStandPhysics.from_config(cfg["plant"])
+    ref, meta = build_reference(cfg, physics)
+    check = static_check(physics, ref, int(meta["seat_off_index"]))
+    meta["static_check"] = check.as_dict()
+
+    out_dir = Path(str(cfg["paths"]["reference_dir"]))
+    title = f"Sit-to-stand reference ({meta['source']}): angles and velocities"
+    figure = reference_figure(ref, int(meta["seat_off_index"]), title)
+    csv_bytes = reference_csv(ref)
+    paths = {
+        "npz": save_reference(out_dir / "reference.npz", ref, meta),
+        "csv": atomic_write(out_dir / "reference.csv", lambda fh: fh.write(csv_bytes)),
+    }
+    for fmt, data in figure.items():
+        paths[fmt] = atomic_write(
+            out_dir / f"reference_fig3.{fmt}", lambda fh, data=data: fh.write(data)
+        )
+    lines = summary_lines(ref, meta, check)
+    lines.append("  wrote " + ", ".join(str(p) for p in paths.values()))
+    print("\n".join(lines))
+    return {
+        "paths": {k: str(v) for k, v in paths.items()},
+        "meta": meta,
+        "com_outside_feet_m": check.com_outside_feet_m,
+        "com_from_ankle_m": check.com_from_ankle_m,
+        "static_torque_nm": dict(zip(JOINTS, check.static_torque_nm.tolist(), strict=True)),
+        "reference": ref,
+    }
