@@ -255,3 +255,29 @@ def test_scene_poses_compose_to_mujoco_geom_poses(tmp_path):
         )
         world_r = (body_r * Rotation.from_quat(geom_q[0])).as_matrix()
         np.testing.assert_allclose(world_r, data.geom_xmat[g].reshape(3, 3), atol=1e-6)
+
+
+def test_diverged_rollout_with_nan_tail_is_drawn_up_to_its_last_finite_state(gl, tmp_path):
+    model = chain_model()
+    rollout = fake_rollout("smc", 0.3, diverged_time_s=0.25)
+    rollout.qpos[251:] = np.nan
+    rollout.q[251:] = np.nan
+    video = render_rollout_video(
+        model, rollout, tmp_path / "smc.mp4", fps=30, width=160, height=120
+    )
+    path = write_evaluation_recording(
+        tmp_path / "e.rrd", [rollout], model=model, videos={"smc": video}
+    )
+    poses = [
+        chunk
+        for chunk in RrdReader(path).stream().to_chunks()
+        if chunk.entity_path == "/evaluate/smc/scene/trunk" and not chunk.is_static
+    ]
+    assert len(poses) == 1
+    translation = np.array(
+        poses[0].to_record_batch().column("Transform3D:translation").to_pylist()
+    )[:, 0]
+    assert translation.shape == (16, 3) and np.isfinite(translation).all()
+    np.testing.assert_allclose(translation[-1], translation[-3])  # frozen at t = 0.25 s
+    contents = entity_components(path)
+    assert contents["/evaluate/smc/video"]["VideoFrameReference:timestamp"] == video.frame_count

@@ -209,3 +209,15 @@ def test_logging_config_video_node_holds_render_video_settings(gl, tmp_path):
         chain_model(), fake_rollout(duration_s=0.1), tmp_path / "v.mp4", **settings
     )
     assert video.fps == cfg.video.fps and video.frame_count == 4
+
+
+def test_hold_last_finite_freezes_on_the_last_valid_state():
+    from sts_repro.logging.video import hold_last_finite
+
+    q = np.arange(12, dtype=float).reshape(6, 2)
+    q[0, 1] = q[3, 0] = q[5, 1] = np.nan
+    held = hold_last_finite(q)
+    np.testing.assert_array_equal(held[[1, 2, 3, 4, 5]], q[[1, 2, 2, 4, 4]])
+    np.testing.assert_array_equal(held[0], q[1])  # before the first finite row
+    with pytest.raises(VideoInputError, match="no finite row"):
+        hold_last_finite(np.full((3, 2), np.nan))

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
-from sts_repro.logging.video import frame_indices
+from sts_repro.logging.video import frame_indices, hold_last_finite
 
 SIM_TIME = "sim_time"
 _DEFAULT_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
@@ -152,6 +152,7 @@ def log_body_poses(
     if qpos.ndim != 2 or qpos.shape[1] != model.nq:
         raise ValueError(f"qpos has shape {qpos.shape}, expected (K, nq={model.nq})")
     indices = frame_indices(times_s, rate_hz)
+    qpos = hold_last_finite(qpos)
     data = mujoco.MjData(model)
     ids = np.fromiter(bodies, dtype=np.int64)
     xpos = np.empty((indices.size, ids.size, 3))

@@ -70,6 +70,11 @@ class Video:
     render_s: float
     encode_s: float
 
+    @property
+    def timestamps_s(self) -> np.ndarray:
+        """(frame_count,) presentation time of each frame in the file, s (``j / fps``)."""
+        return np.arange(self.frame_count) / self.fps
+
 
 def frame_indices(times_s: np.ndarray, rate_hz: float) -> np.ndarray:
     """Indices of the samples nearest to a uniform grid at ``rate_hz`` over ``times_s``.
@@ -100,6 +105,25 @@ def frame_indices(times_s: np.ndarray, rate_hz: float) -> np.ndarray:
         return np.zeros(n, dtype=np.int64)
     nearer_left = (grid - times_s[left]) <= (times_s[right] - grid)
     return np.where(nearer_left, left, right).astype(np.int64)
+
+
+def hold_last_finite(qpos: np.ndarray) -> np.ndarray:
+    """``qpos`` with each row holding a non-finite value replaced by the last finite row.
+
+    A diverged rollout can end on NaN; MuJoCo cannot pose (or draw) such a state, so the
+    video and the scene freeze on the last valid one instead. Rows before the first
+    finite row take that row.
+    """
+    qpos = np.asarray(qpos, dtype=float)
+    finite = np.isfinite(qpos).all(axis=1)
+    if finite.all():
+        return qpos
+    if not finite.any():
+        raise VideoInputError("qpos has no finite row to draw")
+    source = np.where(finite, np.arange(finite.size), -1)
+    source = np.maximum.accumulate(source)
+    source[source < 0] = np.flatnonzero(finite)[0]
+    return qpos[source]
 
 
 _PROBE = """
@@ -363,6 +387,7 @@ def render_video(
     if not 0 < fps <= 240:
         raise VideoInputError(f"fps must be in (0, 240], got {fps!r}")
     indices = frame_indices(times_s, fps)
+    qpos = hold_last_finite(qpos)
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
