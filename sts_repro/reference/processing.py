@@ -195,3 +195,25 @@ def process_kinematics(
         t_raw, q_filt, window[0], window[1], settings.duration_s, settings.rate_hz, where
     )
     return out, window
+
+
+def band_power_ratio_db(x: np.ndarray, rate_hz: float, above_hz: float) -> np.ndarray:
+    """Power of ``x`` above ``above_hz`` relative to its total power, dB, per column.
+
+    The straight line through the first and last samples is removed first, so that the
+    periodic extension the FFT assumes has no jump (a jump would leak a ``1/f`` tail
+    into every band):
+
+    .. math:: R = 10 \\log_{10} \\frac{\\sum_{f_k > f_0} |X_k|^2}{\\sum_{f_k > 0} |X_k|^2}
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    ramp = np.linspace(0.0, 1.0, x.shape[0])[:, None]
+    x = x - (x[0] + (x[-1] - x[0]) * ramp)
+    power = np.abs(np.fft.rfft(x, axis=0)) ** 2
+    freq = np.fft.rfftfreq(x.shape[0], d=1.0 / rate_hz)
+    total = power[freq > 0].sum(axis=0)
+    high = power[freq > above_hz].sum(axis=0)
+    with np.errstate(divide="ignore"):
+        return 10.0 * np.log10(high / np.where(total > 0, total, 1.0))

@@ -1,0 +1,250 @@
+"""The reference stage: processing, phases, the balance-solved synthetic cycle, artifacts."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from sts_repro.reference.io import ReferenceDataError, load_reference, load_reference_meta
+from sts_repro.reference.phases import PhaseRule, detect_phase_events, label_phases
+from sts_repro.reference.processing import (
+    ProcessingSettings,
+    band_power_ratio_db,
+    lowpass_zero_phase,
+    process_kinematics,
+)
+from sts_repro.reference.trajectory import FORMAT_VERSION, PHASES
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+
+def compose_reference(*overrides: str):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name="reference", overrides=list(overrides))
+
+
+@pytest.fixture(scope="module")
+def physics_default():
+    from sts_repro.task import SitToStandPhysics
+
+    return SitToStandPhysics.from_config(compose_reference().plant)
+
+
+@pytest.fixture(scope="module")
+def default_reference(physics_default):
+    from sts_repro.reference.stage import build_reference
+
+    return build_reference(compose_reference(), physics_default)
+
+
+# -- processing ----------------------------------------------------------------------------
+
+
+def test_zero_phase_lowpass_keeps_slow_motion_and_removes_noise():
+    rate = 100.0
+    t = np.arange(300) / rate
+    slow = np.sin(2 * np.pi * 1.0 * t)
+    noise = 0.2 * np.sin(2 * np.pi * 20.0 * t)
+    out = lowpass_zero_phase(np.column_stack([slow + noise]), rate, 6.0, 4)[:, 0]
+    inner = slice(50, 250)  # away from the edge padding
+    # 1 Hz through within 0.1 % and without lag; 20 Hz down by more than 60 dB.
+    np.testing.assert_allclose(out[inner], slow[inner], atol=2e-3)
+    residual = out[inner] - slow[inner]
+    assert 20 * np.log10(np.abs(residual).max() / 0.2) < -40
+
+
+def test_processing_resamples_10s_at_1khz_with_spline_derivatives():
+    rate = 100.0
+    t_raw = np.arange(151) / rate  # 1.5 s of data
+    q_raw = np.column_stack([np.sin(2 * np.pi * 0.5 * t_raw)] * 3) * [1.0, 0.5, 0.1]
+    settings = ProcessingSettings()
+    kin, window = process_kinematics(t_raw, q_raw, settings, window_s=(0.2, 1.2))
+    assert window == (0.2, 1.2)
+    assert kin.t.shape == (10001,) and kin.t[0] == 0.0 and kin.t[-1] == 10.0
+    np.testing.assert_allclose(np.diff(kin.t), 1e-3, atol=1e-12)
+    # Time stretched by 10: angle at t' is the raw angle at 0.2 + t'/10, and the
+    # derivatives scale by 1/10 and 1/100 (0.5 Hz passes the 6 Hz filter unchanged).
+    w = 2 * np.pi * 0.5
+    src = 0.2 + kin.t / 10.0
+    np.testing.assert_allclose(kin.q[:, 0], np.sin(w * src), atol=2e-3)
+    np.testing.assert_allclose(kin.qd[:, 0], w * np.cos(w * src) / 10.0, atol=2e-3)
+    np.testing.assert_allclose(kin.qdd[:, 0], -(w**2) * np.sin(w * src) / 100.0, atol=2e-3)
+
+
+def test_processing_refuses_a_window_outside_the_data():
+    t_raw = np.arange(100) / 100.0
+    with pytest.raises(ReferenceDataError, match="rise window"):
+        process_kinematics(t_raw, np.zeros((100, 3)), ProcessingSettings(), (0.5, 2.0))
+
+
+def test_default_reference_has_10001_samples_and_no_content_above_10hz(default_reference):
+    ref, _ = default_reference
+    assert len(ref) == 10001
+    assert ref.t[0] == 0.0 and ref.t[-1] == 10.0 and abs(ref.dt_s - 1e-3) < 1e-12
+    for key in ("q", "qd"):
+        ratio_db = band_power_ratio_db(getattr(ref, key), 1000.0, 10.0)
+        assert np.all(ratio_db < -20.0), (key, ratio_db)
+    # The check can fail: a 10 deg, 15 Hz ripple on the hip (~125 deg excursion) is seen.
+    ripple = ref.q[:, 0] + np.deg2rad(10.0) * np.sin(2 * np.pi * 15.0 * ref.t)
+    assert band_power_ratio_db(ripple, 1000.0, 10.0)[0] > -20.0
+
+
+# -- phases --------------------------------------------------------------------------------
+
+
+def test_phases_follow_the_kinematic_events(default_reference):
+    ref, meta = default_reference
+    assert ref.phase.dtype.kind == "i" and set(np.unique(ref.phase)) == set(range(len(PHASES)))
+    assert np.all(np.diff(ref.phase) >= 0)  # one pass through the five phases
+    so = meta["seat_off_index"]
+    assert ref.phase[so] == PHASES.index("Mid-Stand") and ref.phase[so - 1] == 1
+    knee = np.rad2deg(ref.q[:, 1])
+    stand = int(np.argmax(ref.phase == PHASES.index("Stand")))
+    halfway = 0.5 * (knee[so] + knee[so:].min())
+    assert abs(knee[stand] - halfway) < 0.5
+    # Seated ends where hip flexion exceeds onset_fraction (5 %) of its peak speed.
+    seated_speed = np.abs(ref.qd[ref.phase == 0, 0])
+    assert seated_speed.max() <= 0.05 * ref.qd[:so, 0].max() + 1e-12
+
+
+def test_phase_rule_on_a_hand_made_motion():
+    t = np.linspace(0.0, 10.0, 1001)
+    hold = np.clip((t - 1.0) / 3.0, 0, 1)
+    hip = np.deg2rad(80 + 20 * np.sin(np.pi / 2 * hold) - 100 * np.clip((t - 4) / 4, 0, 1))
+    knee = np.deg2rad(90 * (1 - np.clip((t - 4) / 4, 0, 1)))
+    q = np.column_stack([hip, knee, np.zeros_like(t)])
+    qd = np.gradient(q, t, axis=0)
+    events = detect_phase_events(q, qd, PhaseRule())
+    assert abs(t[events.seat_off] - 4.0) < 0.02  # hip peak
+    assert abs(t[events.starts[1]] - 1.0) < 0.05  # trunk flexion onset
+    assert abs(t[events.starts[3]] - 6.0) < 0.02  # knee half way
+    assert abs(t[events.starts[4]] - 7.8) < 0.02  # 95 % of both extensions
+    labels = label_phases(events, len(t))
+    assert labels[0] == 0 and labels[-1] == 4
+
+
+# -- the synthetic cycle -------------------------------------------------------------------
+
+
+def test_synthetic_shape_starts_at_the_seated_keyframe(default_reference):
+    ref, meta = default_reference
+    cfg = compose_reference()
+    seated = [cfg.plant.postures_deg.seated[j] for j in ("hip", "knee", "ankle")]
+    deg = np.rad2deg(ref.q)
+    np.testing.assert_allclose(deg[0], seated, atol=0.05)  # no initial tracking error
+    np.testing.assert_allclose(deg[-1], [0.0, 0.0, 0.0], atol=0.05)
+    np.testing.assert_allclose(ref.qd[[0, -1]], 0.0, atol=1e-3)
+    so = meta["seat_off_index"]
+    assert abs(ref.t[so] / ref.duration_s - 1 / 3) < 0.05
+    assert deg[so, 0] >= deg[:, 0].max() - 0.5  # hip at its peak at seat-off
+    assert abs(deg[:, 2].max() - (seated[2] + 8.0)) < 0.3  # ankle 7 -> 15 -> 0
+    assert np.all(deg[:so, 1] > 89.5)  # knee held while the hips are on the seat
+
+
+def test_synthetic_keeps_com_over_the_feet_after_seat_off_when_the_plant_allows():
+    # With the feet drawn back (seated ankle 22 deg) trunk flexion alone reaches the heel.
+    from sts_repro.reference.stage import build_reference, static_check
+    from sts_repro.task import SitToStandPhysics
+
+    cfg = compose_reference("plant.postures_deg.seated.ankle=22")
+    physics = SitToStandPhysics.from_config(cfg.plant)
+    ref, meta = build_reference(cfg, physics)
+    assert meta["synthetic"]["seat_off_hip_needed_deg"] is not None
+    check = static_check(physics, ref, meta["seat_off_index"])
+    assert check.com_outside_feet_m == 0.0
+    heel = check.support_x_m[0]
+    assert check.com_x_range_m[0] > heel + 0.01  # inside by most of the 2 cm margin
+    assert np.all(check.static_torque_nm < check.torque_limit_nm)
+
+
+def test_synthetic_on_the_default_plant_enters_the_support_soon_after_seat_off(
+    default_reference, physics_default
+):
+    # The default seated posture (ankle 7 deg) cannot put the COM over the heel by trunk
+    # flexion within the hip range: the cycle leans to hip_max_deg and the COM enters
+    # the support as the ankle dorsiflexes and the knee starts extending.
+    from sts_repro.reference.stage import static_check
+
+    ref, meta = default_reference
+    assert meta["synthetic"]["seat_off_hip_needed_deg"] is None
+    so = meta["seat_off_index"]
+    heel, toe = physics_default.support_x_range()
+    com = np.empty(len(ref) - so)
+    for n, i in enumerate(range(so, len(ref))):
+        physics_default.set_posture(ref.q[i])
+        com[n] = physics_default.center_of_mass()[0]
+    inside = (com >= heel) & (com <= toe)
+    first_in = int(np.argmax(inside))
+    assert np.all(inside[first_in:])  # once in, it stays over the feet
+    assert ref.t[so + first_in] - ref.t[so] < 1.5  # within 1.5 s of the 10 s cycle
+    check = static_check(physics_default, ref, so)
+    assert check.com_outside_feet_m == pytest.approx(max(0.0, heel - com.min()), abs=1e-9)
+    assert np.all(check.static_torque_nm < 0.75 * check.torque_limit_nm)
+
+
+# -- the stage and its artifact ------------------------------------------------------------
+
+
+def test_stage_writes_npz_csv_and_figures(tmp_path, capsys):
+    from sts_repro.reference.stage import run
+
+    cfg = compose_reference(f"paths.reference_dir={tmp_path}")
+    result = run(cfg)
+    out = capsys.readouterr().out
+    assert "COM outside the feet by at most" in out and "static torque per side" in out
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert files == ["reference.csv", "reference.npz", "reference_fig3.pdf", "reference_fig3.png"]
+    assert (tmp_path / "reference_fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "reference_fig3.pdf").read_bytes()[:5] == b"%PDF-"
+    ref = load_reference(tmp_path / "reference.npz")
+    np.testing.assert_array_equal(ref.q, result["reference"].q)
+    meta = load_reference_meta(tmp_path / "reference.npz")
+    assert meta["source"] == "synthetic" and meta["seat_off_index"] > 0
+    assert result["com_outside_feet_m"] == meta["static_check"]["com_outside_feet_m"]
+    csv = (tmp_path / "reference.csv").read_text().splitlines()
+    assert csv[0].startswith("t_s,hip_q_rad,knee_q_rad,ankle_q_rad,hip_qd_rad_s")
+    assert len(csv) == 1 + 10001
+    row = csv[5000].split(",")
+    np.testing.assert_allclose(float(row[2]), ref.q[4999, 1], rtol=1e-8)
+
+
+def test_stage_duration_override(tmp_path):
+    from sts_repro.reference.stage import run
+
+    result = run(compose_reference("reference.duration_s=8", f"paths.reference_dir={tmp_path}"))
+    ref = result["reference"]
+    assert len(ref) == 8001 and ref.t[-1] == 8.0
+
+
+def test_stage_with_a_bad_opensim_file_writes_nothing(tmp_path):
+    from sts_repro.reference.stage import run
+    from tests.test_reference_opensim import write_mot
+
+    bad = write_mot(tmp_path / "bad.mot", endheader=False)
+    out_dir = tmp_path / "out"
+    cfg = compose_reference(
+        "reference=opensim", f"reference.opensim.path={bad}", f"paths.reference_dir={out_dir}"
+    )
+    with pytest.raises(ReferenceDataError, match="no 'endheader'"):
+        run(cfg)
+    assert not out_dir.exists()
+
+
+def test_load_reference_refuses_another_version_or_a_missing_key(tmp_path, default_reference):
+    from sts_repro.reference.io import save_reference
+
+    ref, meta = default_reference
+    good = save_reference(tmp_path / "ref.npz", ref, json.loads(json.dumps(meta)))
+    arrays = dict(np.load(good))
+    other = tmp_path / "old.npz"
+    np.savez(other, **{**arrays, "format_version": np.asarray(FORMAT_VERSION + 1)})
+    with pytest.raises(ReferenceDataError, match=f"{other}: format_version {FORMAT_VERSION + 1}"):
+        load_reference(other)
+    missing = tmp_path / "noqd.npz"
+    np.savez(missing, **{k: v for k, v in arrays.items() if k != "qd"})
+    with pytest.raises(ReferenceDataError, match=f"{missing}: missing key 'qd'"):
+        load_reference(missing)
+    with pytest.raises(ReferenceDataError, match="no such reference file"):
+        load_reference(tmp_path / "absent.npz")

@@ -1,0 +1,173 @@
+"""The OpenSim .mot reader: a real recording, files written here, and each kind of bad file."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sts_repro.reference.io import ReferenceDataError
+from sts_repro.reference.opensim import (
+    OpenSimSettings,
+    detect_rise_window,
+    load_mot_kinematics,
+    opensim_kinematics,
+    read_mot,
+)
+from sts_repro.reference.processing import ProcessingSettings
+
+RECORDING = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim"
+RECORDING_MOT = RECORDING / "STS1_first_rise.mot"
+
+COLUMNS = (
+    "time",
+    "pelvis_tilt",
+    "hip_flexion_r",
+    "knee_angle_r",
+    "ankle_angle_r",
+    "hip_flexion_l",
+    "knee_angle_l",
+    "ankle_angle_l",
+)
+
+
+def sts_angles_deg(t: np.ndarray) -> np.ndarray:
+    """A smooth rise over ``t`` (s): hip 80 -> 100 -> 0, knee 90 -> 0, ankle 7 -> 15 -> 0."""
+    s = (t - t[0]) / (t[-1] - t[0])
+    hip = 80 + 20 * np.sin(np.pi * np.clip(s / 0.6, 0, 1)) - 80 * np.clip((s - 0.3) / 0.6, 0, 1)
+    knee = 90 * (1 - 0.5 * (1 - np.cos(np.pi * np.clip((s - 0.3) / 0.6, 0, 1))))
+    ankle = 7 + 8 * np.sin(np.pi * np.clip(s / 0.7, 0, 1)) - 7 * np.clip((s - 0.35) / 0.55, 0, 1)
+    return np.column_stack([hip, knee, ankle])
+
+
+def write_mot(
+    path: Path,
+    n: int = 121,
+    rate_hz: float = 100.0,
+    in_degrees: bool = True,
+    sep: str = "\t",
+    columns=COLUMNS,
+    endheader: bool = True,
+    edit=None,
+) -> Path:
+    """Write an OpenSim-style .mot with a rise in both legs; ``edit(data)`` may spoil it."""
+    t = np.arange(n) / rate_hz
+    ang = sts_angles_deg(t)
+    if not in_degrees:
+        ang = np.deg2rad(ang)
+    by_name = {"time": t, "pelvis_tilt": np.zeros(n)}
+    for side, offset in (("r", 0.0), ("l", 1.0 if in_degrees else np.deg2rad(1.0))):
+        by_name[f"hip_flexion_{side}"] = ang[:, 0] + offset
+        by_name[f"knee_angle_{side}"] = ang[:, 1] + offset
+        by_name[f"ankle_angle_{side}"] = ang[:, 2] + offset
+    data = np.column_stack([by_name[c] for c in columns])
+    if edit is not None:
+        edit(data)
+    lines = [
+        "Coordinates",
+        "version=1",
+        f"nRows={n}",
+        f"nColumns={len(columns)}",
+        f"inDegrees={'yes' if in_degrees else 'no'}",
+        "",
+    ]
+    if endheader:
+        lines.append("endheader")
+    lines.append(sep.join(columns))
+    lines += [sep.join(f"{v:.8f}" for v in row) for row in data]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.skipif(not RECORDING_MOT.is_file(), reason=f"recording absent: {RECORDING_MOT}")
+def test_reads_the_real_recording():
+    mot = read_mot(RECORDING_MOT)
+    assert mot.in_degrees is True and mot.data.shape == (131, 36)
+    t, q = load_mot_kinematics(RECORDING_MOT, side="right")
+    deg = np.rad2deg(q)
+    # Landmarks of the README beside the recording (right side).
+    np.testing.assert_allclose(deg[0], [77.1, 92.3, 7.3], atol=0.1)
+    assert abs(deg[:, 0].max() - 101.9) < 0.5 and abs(t[np.argmax(deg[:, 0])] - 0.38) < 0.03
+    kin, window = opensim_kinematics(OpenSimSettings(path=RECORDING_MOT), ProcessingSettings())
+    # Detected: the hip already flexes at t=0; the first upright minimum near 0.92-0.96 s.
+    assert window[0] == 0.0 and 0.9 <= window[1] <= 0.97
+    assert kin.q.shape == (10001, 3)
+    assert np.rad2deg(kin.q[-1, :2]).max() < 10.0
+
+
+def test_reads_a_written_file_in_degrees_and_radians(tmp_path):
+    deg_file = write_mot(tmp_path / "deg.mot")
+    rad_file = write_mot(tmp_path / "rad.mot", in_degrees=False, sep="   ")
+    t1, q1 = load_mot_kinematics(deg_file)
+    t2, q2 = load_mot_kinematics(rad_file)
+    np.testing.assert_allclose(t1, t2)
+    np.testing.assert_allclose(q1, q2, atol=1e-7)
+    np.testing.assert_allclose(np.rad2deg(q1), sts_angles_deg(t1), atol=1e-6)
+    # Left side is offset by 1 deg in the file; "mean" averages the two.
+    _, q_left = load_mot_kinematics(deg_file, side="left")
+    _, q_mean = load_mot_kinematics(deg_file, side="mean")
+    np.testing.assert_allclose(np.rad2deg(q_left - q1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(np.rad2deg(q_mean - q1), 0.5, atol=1e-6)
+    # Sign map, and a header override of inDegrees.
+    _, q_neg = load_mot_kinematics(deg_file, signs=(1, -1, 1))
+    np.testing.assert_allclose(q_neg[:, 1], -q1[:, 1])
+    _, q_forced = load_mot_kinematics(rad_file, in_degrees=False)
+    np.testing.assert_allclose(q_forced, q2)
+
+
+def test_detects_the_rise_window_of_a_written_file(tmp_path):
+    # A quiet second at each end around the rise of write_mot.
+    n_rise, rate = 121, 100.0
+    path = write_mot(tmp_path / "rise.mot", n=n_rise)
+    t, q = load_mot_kinematics(path)
+    pad = int(rate)
+    q_full = np.vstack([np.repeat(q[:1], pad, 0), q, np.repeat(q[-1:], pad, 0)])
+    t_full = np.arange(q_full.shape[0]) / rate
+    start, end = detect_rise_window(t_full, q_full)
+    assert abs(start - 1.0) < 0.05  # the rise starts after the first quiet second
+    assert abs(end - (1.0 + 0.9 * t[-1])) < 0.1  # and ends where hip and knee reach 0
+
+
+BAD_FILES = {
+    "no endheader": (dict(endheader=False), "no 'endheader'"),
+    "missing column": (
+        dict(columns=tuple(c for c in COLUMNS if c != "knee_angle_r")),
+        "missing column 'knee_angle_r'",
+    ),
+    "NaN": (
+        dict(edit=lambda d: d.__setitem__((40, COLUMNS.index("ankle_angle_r")), np.nan)),
+        "nan in column 'ankle_angle_r' at line 49 (data row 41)",
+    ),
+    "time not increasing": (
+        dict(edit=lambda d: d.__setitem__((30, 0), d[29, 0])),
+        "time is not strictly increasing at line 39",
+    ),
+    "too short": (dict(n=12), "too short for the 6 Hz order-4 low-pass: 12 samples, at least"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_file_gives_one_line_error(tmp_path, case):
+    kwargs, expected = BAD_FILES[case]
+    path = write_mot(tmp_path / "bad.mot", **kwargs)
+    with pytest.raises(ReferenceDataError) as err:
+        opensim_kinematics(OpenSimSettings(path=path), ProcessingSettings())
+    message = str(err.value)
+    assert "\n" not in message
+    assert str(path) in message
+    assert expected in message
+
+
+def test_too_short_names_the_samples_needed(tmp_path):
+    from scipy import signal
+
+    from sts_repro.reference.processing import lowpass_sos, min_samples_for_filter
+
+    sos = lowpass_sos(6.0, 4, 100.0)
+    need = min_samples_for_filter(sos)
+    x = np.zeros((need, 3))
+    signal.sosfiltfilt(sos, x, axis=0)  # scipy accepts exactly this many
+    with pytest.raises(ValueError):
+        signal.sosfiltfilt(sos, x[:-1], axis=0)  # and refuses one fewer
+    path = write_mot(tmp_path / "short.mot", n=need - 1)
+    with pytest.raises(ReferenceDataError, match=f"{need - 1} samples, at least {need} needed"):
+        opensim_kinematics(OpenSimSettings(path=path), ProcessingSettings())
