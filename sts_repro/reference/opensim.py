@@ -274,7 +274,12 @@ class OpenSimSettings:
     def from_config(cls, cfg: Mapping) -> OpenSimSettings:
         signs = cfg.get("signs", {}) or {}
         window = cfg.get("window", {}) or {}
-        detect = cfg.get("detect", {}) or {}
+        detect = dict(cfg.get("detect", {}) or {})
+        unknown = set(detect) - set(RiseDetection.__dataclass_fields__)
+        if unknown:
+            raise ReferenceDataError(
+                f"reference.opensim.detect: unknown key {sorted(unknown)[0]!r}"
+            )
         return cls(
             path=Path(str(cfg["path"])),
             side=str(cfg.get("side", "right")),
@@ -282,7 +287,7 @@ class OpenSimSettings:
             signs=tuple(float(signs.get(j, 1.0)) for j in JOINTS),
             start_s=None if window.get("start_s") is None else float(window["start_s"]),
             end_s=None if window.get("end_s") is None else float(window["end_s"]),
-            detection=RiseDetection(**{k: float(v) for k, v in dict(detect).items()}),
+            detection=RiseDetection(**{k: float(v) for k, v in detect.items()}),
         )
 
 
