@@ -38,7 +38,10 @@ seat-off on. When it cannot (a seated posture whose feet are too far forward for
 trunk flexion alone, see :func:`seat_off_requirement`), the body leans as far as the
 hip range allows and the centre of mass enters the support as soon as the knee and
 ankle let it; the generator then reports how far behind the heel it was
-(``SyntheticCycle.com_behind_heel_m``).
+(``SyntheticCycle.com_behind_heel_m``). This is the case of the default plant (seated
+80/90/7 deg, hip range to 130 deg: a rigid trunk has no lumbar flexion to carry the
+upper body forward, as the recording's 34 deg does); its seated ankle at 22 deg makes
+the balance exact (``tests/test_reference.py``).
 """
 
 from __future__ import annotations
