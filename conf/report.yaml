@@ -1,0 +1,18 @@
+# Primary config of the report stage: `python -m pipelines.report` / `make report`.
+# Reads the artifacts of the other stages (metrics.csv is required) and writes
+# artifacts/report/REPORT.md. The claim tolerances decide "reproduced" against "partly"
+# (see sts_repro/report/claims.py), e.g. `make report ARGS="report.claims.improvement_pp=10"`.
+defaults:
+  - _self_
+  - paths: default
+
+report:
+  claims:
+    improvement_pp: 15.0   # a percentage matches the paper's within this many points
+    value_factor: 1.5      # an absolute value matches when ours/paper is in [1/f, f]
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: ${paths.artifacts_dir}/hydra/report

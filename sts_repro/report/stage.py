@@ -1,0 +1,349 @@
+"""The report stage: ``artifacts/report/REPORT.md`` from the other stages' artifacts.
+
+Reads (paths from the ``paths`` config group):
+
+- required: ``<evaluation_dir>/metrics.csv``; without it the stage fails with one line
+  naming the file and writes no REPORT.md;
+- optional: ``<evaluation_dir>/<run>.npz`` (Figs. 9-12), ``<sweep_dir>/robustness.csv``
+  (Table 10, sweep figure, claim 4), ``<training_dir>/seed_<k>/training_curve.csv``
+  (Fig. 14), every ``timing.json`` under ``artifacts_dir`` (config, packages, wall
+  time of each stage) and ``<artifacts_dir>/.stamps/<stage>.json`` (the whole-stage wall
+  time measured by ``make reproduce``). A missing optional artifact is stated in its
+  section.
+
+Writes ``<report_dir>/REPORT.md`` last (atomically), after its tables
+(``table8.md``, ``table8.tex``, ``td3_improvement.{csv,md}``, ``table10.md``) and
+figures (``figures/*.png|pdf``); Table 9 also goes to ``<evaluation_dir>`` as
+``td3_improvement.{csv,md}``. Every table and figure is rebuilt from the data
+artifacts, so the report never shows a stale copy.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path
+
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from sts_repro.artifacts import write_text
+from sts_repro.report import claims, figures, paper, tables
+from sts_repro.report.tables import ReportInputError
+
+PACKAGES: tuple[str, ...] = (
+    "torch",
+    "torchrl",
+    "tensordict",
+    "mujoco",
+    "dm-control",
+    "hydra-core",
+    "rerun-sdk",
+    "numpy",
+    "scipy",
+    "matplotlib",
+    "pandas",
+)
+STAGE_ORDER: tuple[str, ...] = ("reference", "train", "evaluate", "sweep", "report", "bench")
+
+
+class MissingArtifactError(ReportInputError):
+    """A required artifact does not exist (the message names the file)."""
+
+
+def package_versions(names=PACKAGES) -> dict[str, str]:
+    """Installed versions (``importlib.metadata``), "not installed" when absent."""
+    versions = {}
+    for name in names:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def read_csv(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        raise ReportInputError(f"{path}: not a readable CSV ({error})") from None
+
+
+def read_timings(artifacts_dir: Path, exclude: Path | None = None) -> list[dict]:
+    """Every ``timing.json`` under ``artifacts_dir`` (except under ``exclude``), each
+    with a ``file`` key (its path relative to ``artifacts_dir``), in stage order."""
+    records = []
+    for path in sorted(artifacts_dir.rglob("timing.json")):
+        if exclude is not None and path.is_relative_to(exclude):
+            continue
+        try:
+            record = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise ReportInputError(f"{path}: not valid JSON ({error})") from None
+        if not isinstance(record, dict) or "wall_time_s" not in record:
+            raise ReportInputError(f"{path}: missing key 'wall_time_s'")
+        record["file"] = str(path.relative_to(artifacts_dir))
+        records.append(record)
+
+    def order(record: dict) -> tuple[int, str]:
+        stage = str(record.get("stage", "")).split()[0] if record.get("stage") else ""
+        rank = STAGE_ORDER.index(stage) if stage in STAGE_ORDER else len(STAGE_ORDER)
+        return rank, record["file"]
+
+    return sorted(records, key=order)
+
+
+def read_stamps(artifacts_dir: Path) -> dict[str, float]:
+    """``{stage: wall_time_s}`` of the last ``make reproduce`` run of each stage."""
+    stamps = {}
+    for path in sorted((artifacts_dir / ".stamps").glob("*.json")):
+        try:
+            value = json.loads(path.read_text()).get("wall_time_s")
+        except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+            continue
+        if isinstance(value, int | float):
+            stamps[path.stem] = float(value)
+    return stamps
+
+
+# ---------------------------------------------------------------------------- sections
+
+
+def _figure_links(paths: Mapping[str, list[Path]], report_dir: Path, captions: Mapping[str, str]):
+    lines = []
+    for name, files in paths.items():
+        png = next(p for p in files if p.suffix == ".png")
+        pdf = next(p for p in files if p.suffix == ".pdf")
+        rel_png = png.relative_to(report_dir).as_posix()
+        rel_pdf = pdf.relative_to(report_dir).as_posix()
+        caption = captions.get(name, name)
+        lines.append(f"![{caption}]({rel_png})\n\n*{caption}* ([PDF]({rel_pdf}))\n")
+    return "\n".join(lines)
+
+
+_CAPTIONS = {
+    "fig09_hip_tracking": "Fig. 9. Hip joint angle tracking (a) and tracking error (b).",
+    "fig10_knee_tracking": "Fig. 10. Knee joint angle tracking (a) and tracking error (b).",
+    "fig11_ankle_tracking": "Fig. 11. Ankle joint angle tracking (a) and tracking error (b).",
+    "fig12_torques": "Fig. 12. Control torque per joint: (a) hip, (b) knee, (c) ankle.",
+    "fig13_rmse_radar": "Fig. 13. RMSE per joint for every controller.",
+    "fig14_training_convergence": "Fig. 14. TD3 training convergence per joint, all seeds.",
+    "sweep_rmse": "Robustness: RMSE of the disturbed joint against the disturbance magnitude.",
+}
+
+
+def _seeds_section(metrics: pd.DataFrame, robustness, curves, timings) -> str:
+    lines = []
+    trained = sorted(int(s) for s in curves["seed"].unique()) if len(curves) else []
+    evaluated = sorted(tables.seed_rows(metrics)["seed"].unique().tolist())
+    lines.append(f"- TD3 seeds with a training curve: {', '.join(map(str, trained)) or 'none'}")
+    lines.append(f"- TD3 seeds evaluated (metrics.csv): {', '.join(map(str, evaluated)) or 'none'}")
+    if robustness is not None:
+        swept = sorted({s for s in robustness["seed"].astype(str) if s not in ("", "nan")}, key=str)
+        lines.append(f"- TD3 seeds in the sweep: {', '.join(swept) or 'none'}")
+    for record in timings:
+        config = record.get("config") or {}
+        if isinstance(config, dict) and "seed" in config:
+            lines.append(f"- `{record['file']}`: config `seed={config['seed']}`")
+    return "\n".join(lines) + "\n"
+
+
+def _timing_section(timings: list[dict], stamps: dict[str, float], report_s: float) -> str:
+    rows = [
+        [str(r.get("stage", "?")), f"`{r['file']}`", f"{float(r['wall_time_s']):.1f}"]
+        for r in timings
+    ]
+    rows.append(["report", "(this run, up to writing REPORT.md)", f"{report_s:.1f}"])
+    text = (
+        "In-process wall time of each stage run (its `timing.json`; for multirun stages one "
+        "file per job or per aggregation, not the whole multirun):\n\n"
+    )
+    text += tables.markdown_table(["Stage", "Record", "Wall time (s)"], rows, left=2)
+    if stamps:
+        stamp_rows = [
+            [s, f"{stamps[s]:.1f}", f"{stamps[s] / 60:.1f}"]
+            for s in sorted(
+                stamps, key=lambda s: (STAGE_ORDER.index(s) if s in STAGE_ORDER else 99, s)
+            )
+        ]
+        text += "\nWhole-stage wall time of the last `make reproduce` run of each stage:\n\n"
+        text += tables.markdown_table(["Stage", "Wall time (s)", "(min)"], stamp_rows)
+    else:
+        text += "\nNo `make reproduce` stage stamps (`artifacts/.stamps/`) were found.\n"
+    return text
+
+
+def _packages_section(timings: list[dict], current: dict[str, str]) -> str:
+    names = list(current)
+    for record in timings:
+        names += [n for n in (record.get("packages") or {}) if n not in names]
+    header = ["Package", "report (now)", *(f"`{r['file']}`" for r in timings)]
+    rows = []
+    for name in names:
+        row = [name, current.get(name, "—")]
+        row += [str((r.get("packages") or {}).get(name, "—")) for r in timings]
+        rows.append(row)
+    return tables.markdown_table(header, rows, left=len(header))
+
+
+def _configs_section(timings: list[dict], own: dict) -> str:
+    blocks = []
+    for title, config in [
+        *((f"`{r['file']}`", r.get("config")) for r in timings),
+        ("report (this run)", own),
+    ]:
+        if config is None:
+            body = "(no config recorded)"
+        else:
+            body = "```yaml\n" + OmegaConf.to_yaml(OmegaConf.create(config)) + "```"
+        blocks.append(f"<details><summary>{title}</summary>\n\n{body}\n\n</details>\n")
+    return "\n".join(blocks)
+
+
+# -------------------------------------------------------------------------------- run
+
+
+def run(cfg: DictConfig) -> dict:
+    """Build the reproduction report; returns the paths written and the verdicts.
+
+    Raises
+    ------
+    MissingArtifactError
+        When ``metrics.csv`` does not exist (nothing is written).
+    ReportInputError
+        When an artifact is malformed (named in the message).
+    """
+    started = time.perf_counter()
+    artifacts_dir = Path(cfg.paths.artifacts_dir)
+    evaluation_dir = Path(cfg.paths.evaluation_dir)
+    sweep_dir = Path(cfg.paths.sweep_dir)
+    training_dir = Path(cfg.paths.training_dir)
+    report_dir = Path(cfg.paths.report_dir)
+    figure_dir = report_dir / "figures"
+    report_cfg = cfg.get("report") or {}
+    tol = claims.Tolerance.from_config(report_cfg.get("claims"))
+
+    metrics_path = evaluation_dir / "metrics.csv"
+    if not metrics_path.exists():
+        raise MissingArtifactError(
+            f"{metrics_path}: required artifact not found (run `make evaluate`)"
+        )
+    metrics = tables.prepare_metrics(read_csv(metrics_path), str(metrics_path))
+    robustness_path = sweep_dir / "robustness.csv"
+    robustness = None
+    if robustness_path.exists():
+        robustness = tables.prepare_robustness(read_csv(robustness_path), str(robustness_path))
+    curves = figures.read_training_curves(training_dir)
+    runs = figures.load_runs(evaluation_dir)
+    timings = read_timings(artifacts_dir, exclude=report_dir)
+    written: list[Path] = []
+    sections: list[str] = []
+
+    # Table 8 and Figs. 9-13.
+    written += tables.write_table8(metrics, report_dir)
+    t8_markdown, _ = tables.table8(metrics)
+    fig_paths: dict[str, list[Path]] = {}
+    section = "## Table 8 and Figs. 9-13: tracking and torque\n\n" + t8_markdown
+    section += "\nLaTeX: [table8.tex](table8.tex).\n\n"
+    if runs:
+        fig_paths.update(figures.evaluation_figures(runs, figure_dir, metrics))
+        section += _figure_links(fig_paths, report_dir, _CAPTIONS)
+    else:
+        fig_paths["fig13_rmse_radar"] = figures.rmse_radar_figure(
+            metrics, figure_dir / "fig13_rmse_radar"
+        )
+        section += (
+            f"Figs. 9-12 not drawn: no time series (`*.npz`) in `{evaluation_dir}`.\n\n"
+            + _figure_links(
+                {"fig13_rmse_radar": fig_paths["fig13_rmse_radar"]}, report_dir, _CAPTIONS
+            )
+        )
+    sections.append(section)
+
+    # Table 9 and Fig. 14.
+    section = "## Table 9 and Fig. 14: the TD3 gain scheduler\n\n"
+    try:
+        table9_frame, t9_markdown = tables.table9(metrics)
+    except ReportInputError as error:
+        table9_frame = None
+        section += f"Table 9 not evaluated: {error}.\n\n"
+    else:
+        written += tables.write_table9(metrics, report_dir)
+        written += tables.write_table9(metrics, evaluation_dir)
+        section += t9_markdown + "\nCSV: [td3_improvement.csv](td3_improvement.csv).\n\n"
+    if len(curves):
+        name = "fig14_training_convergence"
+        fig_paths[name] = figures.training_figure(curves, figure_dir / name)
+        section += _figure_links({name: fig_paths[name]}, report_dir, _CAPTIONS)
+    else:
+        section += (
+            f"Fig. 14 not drawn: no training curve (`{training_dir}/seed_<k>/training_curve.csv`; "
+            "run `make train`).\n"
+        )
+    sections.append(section)
+
+    # Table 10 and the sweep figure.
+    section = "## Table 10: robustness to external joint torques\n\n"
+    if robustness is None:
+        section += f"Not evaluated: missing artifact `{robustness_path}` (run `make sweep`).\n"
+    else:
+        written += tables.write_table10(robustness, report_dir)
+        section += tables.table10(robustness) + "\n"
+        fig_paths["sweep_rmse"] = figures.sweep_figure(robustness, figure_dir / "sweep_rmse")
+        section += _figure_links({"sweep_rmse": fig_paths["sweep_rmse"]}, report_dir, _CAPTIONS)
+    sections.append(section)
+
+    verdicts = claims.evaluate_claims(
+        metrics, robustness, tol, str(metrics_path), str(robustness_path)
+    )
+    notes = paper.inconsistencies()
+    sections.append(
+        "## The paper's own inconsistencies\n\nFound by `sts_repro.report.paper.inconsistencies()` "
+        "in the published values; our comparison uses each table's own numbers.\n\n"
+        + "\n".join(f"- {n}" for n in notes)
+        + "\n"
+    )
+
+    own_config = OmegaConf.to_container(cfg, resolve=True)
+    report_s = time.perf_counter() - started
+    setup = [
+        "## Reproduction setup\n",
+        "### Seeds\n\n" + _seeds_section(metrics, robustness, curves, timings),
+        "### Wall time per stage\n\n"
+        + _timing_section(timings, read_stamps(artifacts_dir), report_s),
+        "### Package versions\n\n" + _packages_section(timings, package_versions()),
+        "### Exact config of each stage\n\n" + _configs_section(timings, own_config),
+    ]
+    missing = [] if robustness is not None else [str(robustness_path)]
+    if not len(curves):
+        missing.append(f"{training_dir}/seed_<k>/training_curve.csv")
+    if not runs:
+        missing.append(f"{evaluation_dir}/<controller>.npz")
+    header = (
+        "# Reproduction report\n\n"
+        "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
+        "Sit-to-Stand Transitions*, reproduced on a MuJoCo / dm-control plant. Every number "
+        'in an "ours" column is computed from the artifacts; the paper\'s published values '
+        'appear only in the columns labelled "paper".\n\n'
+        + (
+            f"Missing optional artifacts: {', '.join(f'`{m}`' for m in missing)}.\n\n"
+            if missing
+            else ""
+        )
+        + "## Headline claims: verdicts\n\n"
+        + claims.verdicts_markdown(verdicts, tol)
+    )
+    document = "\n".join([header, *sections, *setup])
+    report_path = write_text(report_dir / "REPORT.md", document)
+    written.append(report_path)
+    return {
+        "report": report_path,
+        "verdicts": verdicts,
+        "table9": table9_frame,
+        "figures": fig_paths,
+        "written": written,
+        "missing": missing,
+        "wall_time_s": time.perf_counter() - started,
+    }
