@@ -305,6 +305,17 @@ def test_claim_partly_when_ordering_holds_but_numbers_differ():
     assert claims.claim_lowest_rmse(metrics, wide).verdict == claims.REPRODUCED
 
 
+def test_effort_claim_core_and_full_ordering():
+    metrics = paper_like_metrics()
+    smc_knee = (metrics["controller"] == "smc") & (metrics["joint"] == "knee")
+    metrics.loc[smc_knee, "rms_torque_nm"] = 1.0
+    verdict = claims.claim_lowest_effort(metrics, claims.Tolerance())
+    assert verdict.verdict == claims.PARTLY and "RMS knee by SMC" in verdict.evidence
+    proposed_hip = metrics["controller"].str.startswith("proposed") & (metrics["joint"] == "hip")
+    metrics.loc[proposed_hip, "peak_torque_nm"] = 150.0  # above PID's 145 Nm
+    assert claims.claim_lowest_effort(metrics, claims.Tolerance()).verdict == claims.NOT_REPRODUCED
+
+
 def test_td3_claim_partly_when_one_joint_gets_worse():
     metrics = paper_like_metrics()
     ankle = metrics["controller"].str.startswith("proposed") & (metrics["joint"] == "ankle")

@@ -194,7 +194,7 @@ def claim_td3_improvement(
     if metrics is None:
         return _verdict(key, NOT_EVALUATED, f"missing artifact {source}")
     try:
-        table, _ = table9(metrics)
+        table, _ = table9(metrics, source)
     except ReportInputError as error:
         return _verdict(key, NOT_EVALUATED, str(error))
     rmse = table[table["metric"] == "rmse_deg"].set_index("joint")

@@ -265,7 +265,7 @@ def run(cfg: DictConfig) -> dict:
     # Table 9 and Fig. 14.
     section = "## Table 9 and Fig. 14: the TD3 gain scheduler\n\n"
     try:
-        table9_frame, t9_markdown = tables.table9(metrics)
+        table9_frame, t9_markdown = tables.table9(metrics, str(metrics_path))
     except ReportInputError as error:
         table9_frame = None
         section += f"Table 9 not evaluated: {error}.\n\n"

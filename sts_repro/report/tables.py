@@ -321,7 +321,7 @@ def td3_seed_rows(frame: pd.DataFrame) -> pd.DataFrame:
     return single
 
 
-def table9(metrics: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+def table9(metrics: pd.DataFrame, source: str = "metrics.csv") -> tuple[pd.DataFrame, str]:
     """Table 9: RBF-MFAC without TD3 (the ``mfac`` rows) and with it (``proposed``).
 
     For each seed ``s`` and metric ``m`` (RMSE, MAE, peak error) of joint ``j``:
@@ -331,6 +331,11 @@ def table9(metrics: pd.DataFrame) -> tuple[pd.DataFrame, str]:
     reported as the mean and sample standard deviation (ddof = 1) over seeds, and the
     proposed metric likewise. Seeds whose run diverged stay in the statistics (their
     metrics cover the time they ran) and are counted in ``n_diverged``.
+
+    Parameters
+    ----------
+    metrics : the rows of ``metrics.csv`` (as for :func:`table8`).
+    source : the artifact's name in error messages.
 
     Returns
     -------
@@ -343,20 +348,20 @@ def table9(metrics: pd.DataFrame) -> tuple[pd.DataFrame, str]:
     ReportInputError
         When ``metrics`` has no ``mfac`` rows or no proposed rows.
     """
-    frame = prepare_metrics(metrics)
+    frame = prepare_metrics(metrics, source)
     baseline = frame[frame["controller"] == "mfac"].set_index("joint")
     if baseline.empty:
-        raise ReportInputError("metrics.csv: no 'mfac' rows (the RBF-MFAC baseline of Table 9)")
+        raise ReportInputError(f"{source}: no 'mfac' rows (the RBF-MFAC baseline of Table 9)")
     seeds = td3_seed_rows(frame)
     if seeds.empty:
         raise ReportInputError(
-            "metrics.csv: no 'proposed' or 'proposed_seed<k>' rows (train a policy: make train)"
+            f"{source}: no 'proposed' or 'proposed_seed<k>' rows (train a policy: make train)"
         )
     records = []
     for metric in paper.TABLE9_METRICS:
         for joint in JOINTS:
             if joint not in baseline.index:
-                raise ReportInputError(f"metrics.csv: no 'mfac' row for joint {joint!r}")
+                raise ReportInputError(f"{source}: no 'mfac' row for joint {joint!r}")
             base = float(baseline.loc[joint, metric])
             per_seed = seeds[seeds["joint"] == joint]
             values = per_seed[metric].to_numpy(dtype=float)
