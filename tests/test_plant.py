@@ -45,11 +45,12 @@ def test_joints_and_actuators(physics, plant_cfg):
         model.name2id(key, "key")
 
 
-def test_seated_hold(physics):
+def test_seated_hold(physics, plant_cfg):
     """Held at the seated angles for 2 s, the body rests on the seat and stays put."""
     physics.reset_to_keyframe("seated")
     q_seated = physics.joint_angles()[0].copy()
-    np.testing.assert_allclose(np.rad2deg(q_seated), [80, 90, 7])
+    seated = plant_cfg.postures_deg.seated
+    np.testing.assert_allclose(np.rad2deg(q_seated), [seated.hip, seated.knee, seated.ankle])
     com0 = physics.center_of_mass()
     loop = ClosedLoop(physics, JointPD(), constant_reference(q_seated, 2.0))
     physics.closed_loop = loop
@@ -66,7 +67,8 @@ def test_weld_holds_the_second_foot(physics):
     physics.reset_to_keyframe("seated")
     n = 1501
     t = np.arange(n) * 0.001
-    start, end = np.deg2rad([80, 90, 7]), np.deg2rad([100, 85, 12])
+    start = physics.joint_angles()[0].copy()
+    end = start + np.deg2rad([20, -5, 5])
     s = 0.5 - 0.5 * np.cos(2 * np.pi * t / t[-1])
     q = start + (end - start) * s[:, None]
     ref = Reference(t, q, np.gradient(q, t, axis=0), np.zeros((n, 3)), np.zeros(n, dtype=int))

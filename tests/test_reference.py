@@ -139,47 +139,46 @@ def test_synthetic_shape_starts_at_the_seated_keyframe(default_reference):
     so = meta["seat_off_index"]
     assert abs(ref.t[so] / ref.duration_s - 1 / 3) < 0.05
     assert deg[so, 0] >= deg[:, 0].max() - 0.5  # hip at its peak at seat-off
-    assert abs(deg[:, 2].max() - (seated[2] + 8.0)) < 0.3  # ankle 7 -> 15 -> 0
-    assert np.all(deg[:so, 1] > 89.5)  # knee held while the hips are on the seat
+    assert abs(deg[:, 2].max() - (seated[2] + 8.0)) < 0.3  # ankle rises ~8 deg, then 0
+    assert np.all(deg[:so, 1] > seated[1] - 0.5)  # knee held while the hips are on the seat
 
 
-def test_synthetic_keeps_com_over_the_feet_after_seat_off_when_the_plant_allows():
-    # With the feet drawn back (seated ankle 22 deg) trunk flexion alone reaches the heel.
-    from sts_repro.reference.stage import build_reference, static_check
-    from sts_repro.task import SitToStandPhysics
+def test_synthetic_keeps_com_over_the_feet_after_seat_off(default_reference, physics_default):
+    # The default seated posture has the feet drawn back (ankle 22 deg): trunk flexion
+    # alone brings the COM over the heel at seat-off.
+    from sts_repro.reference.stage import static_check
 
-    cfg = compose_reference("plant.postures_deg.seated.ankle=22")
-    physics = SitToStandPhysics.from_config(cfg.plant)
-    ref, meta = build_reference(cfg, physics)
+    ref, meta = default_reference
     assert meta["synthetic"]["seat_off_hip_needed_deg"] is not None
-    check = static_check(physics, ref, meta["seat_off_index"])
+    check = static_check(physics_default, ref, meta["seat_off_index"])
     assert check.com_outside_feet_m == 0.0
     heel = check.support_x_m[0]
     assert check.com_x_range_m[0] > heel + 0.01  # inside by most of the 2 cm margin
     assert np.all(check.static_torque_nm < check.torque_limit_nm)
 
 
-def test_synthetic_on_the_default_plant_enters_the_support_soon_after_seat_off(
-    default_reference, physics_default
-):
-    # The default seated posture (ankle 7 deg) cannot put the COM over the heel by trunk
-    # flexion within the hip range: the cycle leans to hip_max_deg and the COM enters
-    # the support as the ankle dorsiflexes and the knee starts extending.
-    from sts_repro.reference.stage import static_check
+def test_synthetic_with_the_recorded_seated_ankle_enters_the_support_soon_after_seat_off():
+    # With the recording's seated ankle (7 deg) a rigid trunk cannot put the COM over the
+    # heel within the hip range: the cycle leans to hip_max_deg and the COM enters the
+    # support as the ankle dorsiflexes and the knee starts extending.
+    from sts_repro.reference.stage import build_reference, static_check
+    from sts_repro.task import SitToStandPhysics
 
-    ref, meta = default_reference
+    cfg = compose_reference("plant.postures_deg.seated.ankle=7", "plant.postures_deg.seated.knee=90")
+    physics = SitToStandPhysics.from_config(cfg.plant)
+    ref, meta = build_reference(cfg, physics)
     assert meta["synthetic"]["seat_off_hip_needed_deg"] is None
     so = meta["seat_off_index"]
-    heel, toe = physics_default.support_x_range()
+    heel, toe = physics.support_x_range()
     com = np.empty(len(ref) - so)
     for n, i in enumerate(range(so, len(ref))):
-        physics_default.set_posture(ref.q[i])
-        com[n] = physics_default.center_of_mass()[0]
+        physics.set_posture(ref.q[i])
+        com[n] = physics.center_of_mass()[0]
     inside = (com >= heel) & (com <= toe)
     first_in = int(np.argmax(inside))
     assert np.all(inside[first_in:])  # once in, it stays over the feet
     assert ref.t[so + first_in] - ref.t[so] < 1.5  # within 1.5 s of the 10 s cycle
-    check = static_check(physics_default, ref, so)
+    check = static_check(physics, ref, so)
     assert check.com_outside_feet_m == pytest.approx(max(0.0, heel - com.min()), abs=1e-9)
     assert np.all(check.static_torque_nm < 0.75 * check.torque_limit_nm)
 

@@ -54,7 +54,9 @@ joints:
 torque_limit_nm: {hip: 200.0, knee: 200.0, ankle: 120.0}
 
 postures_deg:
-  seated: {hip: 80.0, knee: 90.0, ankle: 7.0}
+  # Feet drawn back (ankle 22 deg): with a rigid HAT (no lumbar flexion) this is the only
+  # way to bring the COM over the feet at seat-off with the hip near 100 deg (README).
+  seated: {hip: 80.0, knee: 85.0, ankle: 22.0}
   standing: {hip: 0.0, knee: 0.0, ankle: 0.0}
 
 physics:
