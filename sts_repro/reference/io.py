@@ -13,16 +13,15 @@ the problem.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
+from sts_repro.artifacts import atomic_write
 from sts_repro.reference.trajectory import FORMAT_VERSION, PHASES, Reference
 
 REQUIRED_KEYS: tuple[str, ...] = ("format_version", "source", "t", "q", "qd", "qdd", "phase")
@@ -30,26 +29,6 @@ REQUIRED_KEYS: tuple[str, ...] = ("format_version", "source", "t", "q", "qd", "q
 
 class ReferenceDataError(ValueError):
     """Bad reference input: the message is one line naming the file (or key) and the problem."""
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> Path:
-    """Write a file through ``write(fileobj)`` into a temporary sibling, then rename it.
-
-    A reader never sees a half-written file, and a failing ``write`` leaves any earlier
-    version of ``path`` untouched (``os.replace`` is atomic on one file system).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def validate_reference(ref: Reference, where: str = "reference") -> None:

@@ -28,8 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from sts_repro.artifacts import atomic_write
 from sts_repro.joints import JOINTS
-from sts_repro.reference.io import ReferenceDataError, atomic_write, save_reference
+from sts_repro.reference.io import ReferenceDataError, save_reference
 from sts_repro.reference.opensim import OpenSimSettings, opensim_kinematics
 from sts_repro.reference.phases import PhaseRule, detect_phase_events, label_phases
 from sts_repro.reference.processing import ProcessingSettings, process_kinematics
