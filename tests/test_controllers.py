@@ -49,6 +49,7 @@ class ToyPlant:
         self.q = np.zeros((2, 3))
         self.qd = np.zeros((2, 3))
         self.forward_calls = 0
+        self.keyframes = {"seated": np.deg2rad([80.0, 90.0, 7.0]), "standing": np.zeros(3)}
 
     def inertia(self, q):
         return self.j0 * (1.0 + 0.5 * np.cos(q))
@@ -63,10 +64,18 @@ class ToyPlant:
         self.q[:] = q3
         self.qd[:] = 0.0
 
-    def get_state(self):
+    def joint_angles(self):
+        return self.q.copy()
+
+    def reset_to_keyframe(self, name):
+        if name not in self.keyframes:
+            raise KeyError(name)
+        self.set_posture(self.keyframes[name])
+
+    def get_state(self, sig=None):
         return np.concatenate([self.q.ravel(), self.qd.ravel()])
 
-    def set_state(self, state):
+    def set_state(self, state, sig=None):
         self.q[:] = state[:6].reshape(2, 3)
         self.qd[:] = state[6:].reshape(2, 3)
 
@@ -161,12 +170,18 @@ def test_lqr_designs_on_plant_inertia_at_stated_posture_and_restores_state():
     plant.q[:] = 0.3
     before = plant.get_state()
     cfg = load("lqr")
-    cfg.design_posture_deg = {"hip": 90.0, "knee": 60.0, "ankle": 0.0}
+    cfg.design_posture = {"hip": 90.0, "knee": 60.0, "ankle": 0.0}
     ctrl = build_controller(cfg, plant)
     assert isinstance(ctrl, LQR)
     expected = plant.inertia(np.deg2rad([90.0, 60.0, 0.0]))
     np.testing.assert_allclose(ctrl.design_inertia_kgm2, expected)
     np.testing.assert_array_equal(plant.get_state(), before)
+    seated = build_controller(load("lqr"), plant)  # default: the seated keyframe
+    np.testing.assert_allclose(seated.design_inertia_kgm2, plant.inertia(plant.keyframes["seated"]))
+    np.testing.assert_array_equal(plant.get_state(), before)
+    cfg.design_posture = "crouch"
+    with pytest.raises(ControllerConfigError, match="design_posture='crouch'"):
+        build_controller(cfg, plant)
     assert plant.forward_calls >= 1
     # u = -K c (q - q_ref): a +1 deg hip error gives -K_e(hip) Nm at zero rate.
     q = np.zeros((2, 3))
@@ -344,6 +359,28 @@ def test_rbf_mfac_initial_weights_deterministic_and_restored_on_reset():
     np.testing.assert_array_equal(a.weights, w0)
 
 
+def test_rbf_mfac_default_centres_span_the_plant_keyframes_at_rest():
+    plant = ToyPlant()
+    plant.q[:] = 0.3
+    before = plant.get_state()
+    ctrl = build_controller(load("rbf_mfac"), plant)
+    centres_deg = ctrl.centres  # error unit (deg) inputs: centres in deg
+    seated = np.rad2deg(plant.keyframes["seated"])
+    for j in range(3):
+        np.testing.assert_allclose(centres_deg[j, :, 0], np.linspace(0.0, seated[j], 5))
+        np.testing.assert_allclose(centres_deg[j, :, 2], centres_deg[j, :, 0])
+        np.testing.assert_allclose(centres_deg[j, :, [1, 3]], 0.0)
+    np.testing.assert_array_equal(plant.get_state(), before)
+    cfg = load("rbf_mfac")
+    cfg.rbf.centres_deg = {"hip": [10.0] * 5, "knee": [[1.0, 2.0, 3.0, 4.0]] * 5, "ankle": [0] * 5}
+    ctrl = build_controller(cfg, plant)
+    np.testing.assert_allclose(ctrl.centres[0, :, :], [[10.0, 0.0, 10.0, 0.0]] * 5)
+    np.testing.assert_allclose(ctrl.centres[1, :, :], [[1.0, 2.0, 3.0, 4.0]] * 5)
+    cfg.rbf.input_unit = "rad"
+    ctrl = build_controller(cfg, plant)
+    np.testing.assert_allclose(ctrl.centres[0, 0], np.deg2rad([10.0, 0.0, 10.0, 0.0]))
+
+
 @pytest.mark.parametrize("input_unit", ["deg", "rad"])
 def test_rbf_mfac_matches_a_direct_transcription_of_the_equations(input_unit):
     # One tick against a plain per-joint transcription of Eqs. 3-24, errors in degrees.
@@ -460,6 +497,6 @@ def test_build_controller_errors_name_the_key():
     with pytest.raises(ControllerConfigError, match="error_unit='grad'"):
         build_controller(cfg, ToyPlant())
     cfg = load("mfac")
-    cfg.rbf.centres_rad.hip = [0.0, 1.0]
-    with pytest.raises(ControllerConfigError, match="centres_rad.hip"):
+    cfg.rbf.centres_deg = {"hip": [0.0, 1.0], "knee": [0.0] * 5, "ankle": [0.0] * 5}
+    with pytest.raises(ControllerConfigError, match="centres_deg.hip"):
         build_controller(cfg, ToyPlant())

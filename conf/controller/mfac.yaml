@@ -1,4 +1,4 @@
-# RBF-MFAC benchmark (the paper's "MFAC"), Table 6 gains, Eqs. 2-24 of the paper.
+# RBF-MFAC benchmark (the paper's "MFAC", Sec. 3.1-3.3) with its Table 6 gains.
 _target_: sts_repro.controllers.rbf_mfac.RBFMFAC
 name: mfac
 error_unit: deg      # unit of e1, e2, F and qdd_d; a is in error_unit/s^2 per Nm
@@ -13,10 +13,9 @@ eta: {hip: 0.30, knee: 0.10, ankle: 0.10}
 rbf:
   width: 2.236       # Gaussian sigma (paper Table 4), in input_unit
   input_unit: null   # unit of the network inputs [q, qd, q_d, qd_d]; null = error_unit
-  # Centre angles C_r = [p, 0, p, 0] (rad), evenly along the rise; see rbf_mfac.py.
-  centres_rad:
-    hip: [0.0, 0.4, 0.8, 1.2, 1.6]
-    knee: [0.0, 0.4, 0.8, 1.2, 1.6]
-    ankle: [-0.1, 0.0, 0.1, 0.2, 0.3]
+  # Centres: null = 5 at rest, C_r = [p, 0, p, 0], p evenly from the plant's standing to
+  # its seated keyframe (rest_centres in rbf_mfac.py). Or per joint 5 angles p (deg) or
+  # 5 full [q, qd, q_d, qd_d] (deg, deg/s), e.g. hip: [0, 20, 40, 60, 80].
+  centres_deg: null
   init_weight_std: 0.01  # initial weights ~ N(0, std^2), units of F
   seed: 0

@@ -24,11 +24,13 @@ controller. It never imports code named by a config: ``_target_`` is looked up i
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from sts_repro.controllers.base import Controller
@@ -39,6 +41,8 @@ __all__ = [
     "ControllerConfigError",
     "build_controller",
     "check_keys",
+    "keyframe_posture",
+    "preserved_state",
     "error_unit_scale",
     "per_joint",
     "positive_scalar",
@@ -61,6 +65,9 @@ _DEFAULT_TARGET_BY_NAME: dict[str, str] = {
     "proposed": "sts_repro.controllers.rbf_mfac.RBFMFAC",
 }
 """Used only when a config has a ``name`` but no ``_target_``."""
+
+_SUPERVISORY_KEYS: tuple[str, ...] = ("scheduler",)
+"""Config keys of the layer above the low-level controller, ignored here."""
 
 _ERROR_UNIT_SCALE: dict[str, float] = {"rad": 1.0, "deg": 180.0 / math.pi}
 
@@ -130,6 +137,37 @@ def per_joint(value: Any, key: str, constraint: str | None = None) -> np.ndarray
     return out
 
 
+@contextlib.contextmanager
+def preserved_state(physics: Any) -> Iterator[Any]:
+    """Restore the physics' integration state (time, ``qpos``, ``qvel``, warm start,
+    controls) on exit, so that a controller can evaluate its model at a design posture
+    without moving the plant."""
+    sig = mujoco.mjtState.mjSTATE_INTEGRATION
+    saved = physics.get_state(sig)
+    try:
+        yield physics
+    finally:
+        physics.set_state(saved, sig)
+        physics.forward()
+
+
+def reset_to_named_keyframe(physics: Any, name: str, key: str) -> None:
+    """``physics.reset_to_keyframe(name)`` with a one-line config error for a bad name."""
+    try:
+        physics.reset_to_keyframe(name)
+    except Exception as err:  # dm_control raises its own Error for an unknown name
+        raise ControllerConfigError(
+            f"controller.{key}={name!r}: the plant has no such keyframe"
+        ) from err
+
+
+def keyframe_posture(physics: Any, name: str, key: str = "keyframe") -> np.ndarray:
+    """The ``(3,)`` symmetric joint angles (rad, right leg) of a plant keyframe."""
+    with preserved_state(physics):
+        reset_to_named_keyframe(physics, name, key)
+        return np.asarray(physics.joint_angles(), dtype=float)[0].copy()
+
+
 def check_keys(params: Mapping[str, Any], allowed: set[str], target: str) -> None:
     """Reject config keys a controller does not take (a typo would otherwise be ignored)."""
     unknown = sorted(set(params) - allowed)
@@ -182,6 +220,10 @@ def build_controller(cfg: Any, physics: Any) -> Controller:
     """
     params = _to_plain(cfg)
     target = params.pop("_target_", None)
+    # The supervisory layer's settings (the TD3 gain scheduler of the proposed controller)
+    # ride in the same config node; the low-level controller does not read them.
+    for key in _SUPERVISORY_KEYS:
+        params.pop(key, None)
     name = params.get("name")
     if target is None:
         if name not in _DEFAULT_TARGET_BY_NAME:

@@ -17,12 +17,18 @@ regulator on the tracking error, and the error carries the gravity load.
 
 The inertia ``J`` is the diagonal of the per-side closed-loop mass matrix
 ``M`` of :meth:`sts_repro.task.SitToStandPhysics.closed_loop_dynamics` (the symmetric
-motion of both legs, the tree's ``M(q)`` projected and split over the legs; weld and seat
-constraint forces are not part of it) at a design posture. Gravity stiffness is left out
-of the model: it changes sign over the rise (the trunk is balanced over the hips when
-seated and over the feet when standing), so a single linearization would be wrong for most
-of the motion, and with the paper's weights ``Q_pos/R`` dominates it by orders of
-magnitude.
+motion of both legs, the tree's ``M(q)`` projected and split over the legs; the weld does
+no work along it and the seat contact is not part of it) at a design posture, by default
+the plant's ``seated`` keyframe: the episode starts there and the push-up from it is the
+hardest part of the rise. The hip's inertia does not depend on the posture (the HAT turns
+about the hip alone); the knee's and ankle's grow towards standing. With the paper's
+weights in degrees the posture hardly matters: ``K_e = sqrt(Q_pos/R)`` does not depend on
+``J`` and ``Q_vel/R`` dominates ``K_de``.
+
+Gravity stiffness is left out of the model: it changes sign over the rise (the trunk is
+balanced over the hips when seated and over the feet when standing), so one
+linearization would be wrong for most of the motion, and the paper's ``K_e`` exceeds it
+by orders of magnitude.
 """
 
 from __future__ import annotations
@@ -39,6 +45,8 @@ from sts_repro.controllers import (
     error_unit_scale,
     per_joint,
     positive_scalar,
+    preserved_state,
+    reset_to_named_keyframe,
 )
 
 DESIGN_METHODS: tuple[str, ...] = ("continuous", "discrete")
@@ -97,24 +105,29 @@ def lqr_gains(
     return gains
 
 
-def design_inertia(physics: Any, posture_rad: np.ndarray | None) -> np.ndarray:
-    """Diagonal of the per-side closed-loop mass matrix at ``posture_rad`` (or the current one).
+def design_inertia(physics: Any, posture: str | np.ndarray | None) -> np.ndarray:
+    """Diagonal of the per-side closed-loop mass matrix at a design posture.
 
-    The physics state is restored afterwards, so designing a controller does not move the
-    plant.
+    Parameters
+    ----------
+    physics : the plant (``closed_loop_dynamics``; ``reset_to_keyframe`` or
+        ``set_posture``; ``get_state``/``set_state``/``forward``).
+    posture : a keyframe name (``"seated"``, ``"standing"``), a ``(3,)`` symmetric
+        posture in rad, or ``None`` for the current state.
+
+    The physics' integration state (time, ``qpos``, ``qvel``, warm start, controls) is
+    restored afterwards, so designing a controller does not move the plant.
     """
-    if posture_rad is None:
+    if posture is None:
         m, _ = physics.closed_loop_dynamics()
         return np.diag(np.asarray(m, dtype=float)).copy()
-    saved = physics.get_state().copy()
-    try:
-        physics.set_posture(np.asarray(posture_rad, dtype=float))
+    with preserved_state(physics):
+        if isinstance(posture, str):
+            reset_to_named_keyframe(physics, posture, "design_posture")
+        else:
+            physics.set_posture(np.asarray(posture, dtype=float))
         m, _ = physics.closed_loop_dynamics()
-        inertia = np.diag(np.asarray(m, dtype=float)).copy()
-    finally:
-        physics.set_state(saved)
-        physics.forward()
-    return inertia
+        return np.diag(np.asarray(m, dtype=float)).copy()
 
 
 class LQR:
@@ -162,7 +175,7 @@ class LQR:
             "q_vel",
             "r",
             "design",
-            "design_posture_deg",
+            "design_posture",
         }
         check_keys(params, allowed, "LQR")
         for key in ("q_pos", "q_vel", "r"):
@@ -179,12 +192,16 @@ class LQR:
                 f"controller.design={design!r}: expected one of {', '.join(DESIGN_METHODS)}"
             )
         dt_s = positive_scalar(params.get("dt_s", 0.001), "dt_s")
-        posture = params.get("design_posture_deg")
-        posture_rad = (
-            None if posture is None else np.deg2rad(per_joint(posture, "design_posture_deg"))
-        )
+        posture = params.get("design_posture", "seated")
+        if isinstance(posture, Mapping):
+            posture = np.deg2rad(per_joint(posture, "design_posture"))
+        elif not isinstance(posture, str):
+            raise ControllerConfigError(
+                f"controller.design_posture={posture!r}: expected a keyframe name or "
+                "{hip, knee, ankle} in deg"
+            )
         error_unit = params.get("error_unit", "deg")
-        inertia = design_inertia(physics, posture_rad)
+        inertia = design_inertia(physics, posture)
         gains = lqr_gains(
             inertia,
             q_pos,

@@ -1,11 +1,11 @@
-r"""RBF model-free adaptive backstepping control (the paper's Eqs. 2-24).
+r"""RBF model-free adaptive backstepping control (the paper's Sec. 3.1-3.3).
 
-Each joint is described by the second-order ultra-local model (Eq. 2)
+Each joint is described by the second-order ultra-local model
 
 .. math:: \ddot q = F(t) + a\,\tau
 
 whose lumped unknown ``F`` is estimated by a fixed-centre Gaussian RBF network with
-``sigma``-modification (Eqs. 3-10):
+``sigma``-modification leakage:
 
 .. math::
 
@@ -14,7 +14,7 @@ whose lumped unknown ``F`` is estimated by a fixed-centre Gaussian RBF network w
     \hat F = \hat W^\top h(x), \qquad
     \dot{\hat W} = \lambda_A\, e_2\, h(x) - \eta\, \hat W
 
-and a backstepping law (Eqs. 11-24):
+and a backstepping law with a robust term and saturation:
 
 .. math::
 
@@ -25,20 +25,31 @@ and a backstepping law (Eqs. 11-24):
     \tau_r = -\frac{1}{a} K_r \|h(x)\|^2 e_2, \qquad
     \tau = \mathrm{sat}(\tau_{eq} + \tau_r)
 
-**Sign of the** ``k1`` **term.** ``e_2' = F + a tau - beta'`` with
-``beta' = q_d'' - k_1 e_1'`` (Eq. 18), so cancelling ``beta'`` needs ``- k_1 e_1'`` in
-``tau_eq``; the paper prints ``+ k_1 e_1'`` (Eq. 20). With the printed sign the velocity
-feedback is ``(k_2 - k_1) e_1'``, negative damping for the hip and knee gains of Tables 5
-and 6, and the loop diverges. ``printed_sign=True`` selects the printed law to show it.
+One network and one set of states per joint and side; the gains are per joint type.
 
-**Units.** ``e_1``, ``e_2``, ``F`` and ``q_d''`` are in ``error_unit`` (degrees by
-default, DESIGN.md "Units"); ``tau`` is in Nm, so ``a`` is in ``error_unit``/s^2 per Nm.
-The RBF inputs are in ``rbf_input_unit`` (radians by default, see
-:data:`DEFAULT_CENTRES_RAD`). The weight law is integrated by forward Euler at ``dt_s``
-after the torque of the tick is computed.
+**Sign of the k1 term.** ``de2 = F + a tau - dbeta`` with ``dbeta = qdd_d - k1 de1``,
+so cancelling ``dbeta`` takes ``- k1 de1`` in ``tau_eq``; the paper prints ``+ k1 de1``.
+Written out with ``e2 = de1 + k1 e1``,
+
+.. math::
+
+    a\,\tau_{eq} = \ddot q_d - \hat F - (1 + k_1 k_2)\, e_1 - (k_2 \pm k_1)\, \dot e_1
+
+with ``+`` for the derived and ``-`` for the printed sign: printed, the rate feedback is
+``k2 - k1``, negative for the hip and knee gains of Tables 5 and 6, and the loop
+diverges unless ``K_r ||h||^2`` (extra rate feedback wherever the network is active)
+makes up the difference. ``printed_sign=True`` selects the printed law.
+
+**Units.** ``e1``, ``e2``, ``F`` and ``qdd_d`` are in ``error_unit`` (degrees by default,
+DESIGN.md "Units"); ``tau`` is in Nm, so ``a`` is in ``error_unit``/s^2 per Nm. Every
+term of ``a tau`` is linear in the unit, so degrees are the radian law with ``a`` divided
+by 180/pi: the loop gains are 57 times stiffer. The RBF inputs are in ``rbf_input_unit``
+(default: the error unit, the same signals as the errors); :func:`rest_centres` says
+what the unit does to the network. The weight law is integrated by forward Euler at
+``dt_s`` after the tick's torque is computed.
 
 **Gain scaling (TD3).** :meth:`RBFMFAC.set_gain_scale` multiplies ``k1, k2, K_r`` per joint
-type by factors in ``[0.5, 1.5]`` (Eqs. 30-31) until changed; :meth:`RBFMFAC.reset`
+type by factors in ``[0.5, 1.5]`` (Sec. 3.4) until changed; :meth:`RBFMFAC.reset`
 restores 1.
 """
 
@@ -53,50 +64,68 @@ from sts_repro.controllers import (
     ControllerConfigError,
     check_keys,
     error_unit_scale,
+    keyframe_posture,
     per_joint,
     positive_scalar,
 )
+from sts_repro.controllers.schedule import GAIN_SCALE_RANGE
 from sts_repro.joints import JOINTS
 
 N_NEURONS = 5
 N_INPUTS = 4
-GAIN_SCALE_RANGE: tuple[float, float] = (0.5, 1.5)
-"""Bounds of the TD3 gain-scale factors (the paper's Table 4, Eq. 30)."""
+CENTRE_KEYFRAMES: tuple[str, str] = ("standing", "seated")
+"""The plant keyframes the default centres span."""
 
-DEFAULT_CENTRES_RAD: dict[str, tuple[float, ...]] = {
-    "hip": (0.0, 0.4, 0.8, 1.2, 1.6),
-    "knee": (0.0, 0.4, 0.8, 1.2, 1.6),
-    "ankle": (-0.1, 0.0, 0.1, 0.2, 0.3),
-}
-"""Default centre angles, rad: ``C_r = [p_r, 0, p_r, 0]`` (joint at rest at ``p_r``).
 
-The paper gives no centres. The rise keeps ``q`` close to ``q_d`` and its speeds stay
-well below 1 rad/s over a 10 s cycle, so the inputs live near the line
-``{[p, 0, p, 0]}`` between the standing and the seated angle. Five centres spread evenly
-along it cover that range; with the paper's width of 2.236 (in radians, where the
-activations overlap and the network is a smooth regressor over the whole motion) every
-neuron stays active. In degrees the same width makes each neuron a narrow bump around one
-angle and the estimator is silent most of the time.
-"""
+def rest_centres(physics: Any) -> np.ndarray:
+    """Default ``(3, 5, 4)`` centres, rad: at rest, evenly from standing to seated.
+
+    ``C_r = [p_r, 0, p_r, 0]`` with ``p_r`` evenly spaced from the plant's ``standing`` to
+    its ``seated`` keyframe angle of each joint type.
+
+    The paper gives no centres. Tracking keeps ``q`` close to ``q_d``, so the network's
+    inputs live near ``{[p, v, p, v]}``, and the body rests (``v = 0``) at the two ends of
+    the rise. Five centres evenly along that line put one on each rest posture, where
+    the network has time to learn the static load, and three between them. Taking the
+    ends from the plant's keyframes keeps the centres on the rise when the subject or
+    the seated posture changes. How much the network sees depends on the input unit:
+    with the paper's width 2.236 in degrees a neuron answers only within a few degrees
+    (and deg/s) of its centre, so the estimator is active at rest and nearly silent
+    while the body moves; in radians the five overlap and act as one smooth regressor
+    over the whole motion.
+    """
+    ends = [keyframe_posture(physics, name, "rbf.centres_deg") for name in CENTRE_KEYFRAMES]
+    p = np.linspace(ends[0], ends[1], N_NEURONS).T  # (3 joints, 5)
+    centres = np.zeros((len(JOINTS), N_NEURONS, N_INPUTS))
+    centres[:, :, 0] = p
+    centres[:, :, 2] = p
+    return centres
+
 
 _GAIN_KEYS = ("a", "k1", "k2", "k_r", "lambda_a", "eta")
 
 
-def _centres_array(centres_rad: Mapping[str, Any]) -> np.ndarray:
-    """``(3, 5, 4)`` centres from a ``{joint: [5 angles or 5 four-vectors]}`` mapping."""
-    if not isinstance(centres_rad, Mapping):
-        raise ControllerConfigError(
-            "controller.rbf.centres_rad: expected a mapping {hip, knee, ankle}"
-        )
-    missing = [j for j in JOINTS if j not in centres_rad]
-    unknown = sorted(set(map(str, centres_rad)) - set(JOINTS))
+def centres_from_config(centres_deg: Mapping[str, Any]) -> np.ndarray:
+    """``(3, 5, 4)`` centres in rad and rad/s from a config mapping in degrees.
+
+    ``centres_deg`` maps each joint type to 5 entries, each an angle ``p`` (the centre
+    ``[p, 0, p, 0]``: at rest at ``p``) or a full ``[q, qd, q_d, qd_d]`` in deg and deg/s.
+    """
+    where = "controller.rbf.centres_deg"
+    if not isinstance(centres_deg, Mapping):
+        raise ControllerConfigError(f"{where}: expected a mapping {{hip, knee, ankle}}")
+    missing = [j for j in JOINTS if j not in centres_deg]
+    unknown = sorted(set(map(str, centres_deg)) - set(JOINTS))
     if missing or unknown:
         what = f"missing joint {missing[0]!r}" if missing else f"unknown joint {unknown[0]!r}"
-        raise ControllerConfigError(f"controller.rbf.centres_rad: {what}")
+        raise ControllerConfigError(f"{where}: {what}")
     out = np.zeros((len(JOINTS), N_NEURONS, N_INPUTS))
     for i, joint in enumerate(JOINTS):
-        key = f"controller.rbf.centres_rad.{joint}"
-        rows = list(centres_rad[joint])
+        key = f"{where}.{joint}"
+        try:
+            rows = list(centres_deg[joint])
+        except TypeError:
+            raise ControllerConfigError(f"{key}: expected a list of {N_NEURONS} centres") from None
         if len(rows) != N_NEURONS:
             raise ControllerConfigError(f"{key}: expected {N_NEURONS} centres, got {len(rows)}")
         for r, row in enumerate(rows):
@@ -110,7 +139,7 @@ def _centres_array(centres_rad: Mapping[str, Any]) -> np.ndarray:
                 raise ControllerConfigError(
                     f"{key}[{r}]={row!r}: expected an angle or a finite [q, qd, q_d, qd_d]"
                 )
-            out[i, r] = vec
+            out[i, r] = np.deg2rad(vec)
     return out
 
 
@@ -254,7 +283,7 @@ class RBFMFAC:
                 )
             gains[key] = per_joint(params[key], key, constraint.get(key, "nonnegative"))
         rbf = dict(params.get("rbf") or {})
-        rbf_allowed = {"width", "input_unit", "centres_rad", "init_weight_std", "seed"}
+        rbf_allowed = {"width", "input_unit", "centres_deg", "init_weight_std", "seed"}
         unknown = sorted(set(rbf) - rbf_allowed)
         if unknown:
             raise ControllerConfigError(
@@ -272,13 +301,16 @@ class RBFMFAC:
         seed = rbf.get("seed", 0)
         if not isinstance(seed, int) or isinstance(seed, bool):
             raise ControllerConfigError(f"controller.rbf.seed={seed!r} must be an integer")
+        centres_deg = rbf.get("centres_deg")
         input_unit = rbf.get("input_unit")
         if input_unit is not None:
             error_unit_scale(input_unit)  # validates
         return cls(
             **gains,
             torque_limits_nm=per_joint(physics.torque_limits_nm(), "torque_limits_nm", "positive"),
-            centres_rad=_centres_array(rbf.get("centres_rad", DEFAULT_CENTRES_RAD)),
+            centres_rad=(
+                rest_centres(physics) if centres_deg is None else centres_from_config(centres_deg)
+            ),
             width=positive_scalar(rbf.get("width", 2.236), "rbf.width"),
             error_unit=params.get("error_unit", "deg"),
             rbf_input_unit=input_unit,

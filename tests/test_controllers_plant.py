@@ -1,0 +1,74 @@
+"""Controllers on the MuJoCo plant, over the default (10 s synthetic) reference.
+
+Each closed-loop run takes well under a second of wall time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from sts_repro.controllers import build_controller
+from sts_repro.evaluation.rollout import simulate
+from sts_repro.reference.stage import build_reference
+from sts_repro.task import SitToStandPhysics
+
+from .conftest import CONF_DIR
+
+ERROR_BOUND_RAD = np.deg2rad(30.0)
+
+
+@pytest.fixture(scope="module")
+def stage_cfg():
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name="reference")
+
+
+@pytest.fixture(scope="module")
+def reference(stage_cfg):
+    physics = SitToStandPhysics.from_config(stage_cfg.plant)
+    ref, _ = build_reference(stage_cfg, physics)
+    return ref
+
+
+def rollout(stage_cfg, reference, name, **overrides):
+    cfg = OmegaConf.load(CONF_DIR / "controller" / f"{name}.yaml")
+    for key, value in overrides.items():
+        OmegaConf.update(cfg, key, value)
+    physics = SitToStandPhysics.from_config(stage_cfg.plant)
+    controller = build_controller(cfg, physics)
+    return simulate(physics, controller, reference, error_bound_rad=ERROR_BOUND_RAD)
+
+
+def rmse_deg(run):
+    return np.rad2deg(np.sqrt(np.mean(run.error**2, axis=0)))  # (2, 3)
+
+
+def test_lqr_closed_loop_is_stable_on_the_plant(stage_cfg, reference):
+    run = rollout(stage_cfg, reference, "lqr")
+    assert not run.diverged
+    assert len(run.t) == len(reference)
+    assert np.all(np.isfinite(run.q))
+    assert rmse_deg(run).max() < 5.0
+    assert np.rad2deg(np.abs(run.error)).max() < 10.0
+    # The same weights on errors in radians are 57 times softer and do not hold the body.
+    soft = rollout(stage_cfg, reference, "lqr", error_unit="rad")
+    assert soft.diverged or rmse_deg(soft).max() > 2.0
+
+
+def test_rbf_mfac_derived_sign_tracks_on_the_plant(stage_cfg, reference):
+    run = rollout(stage_cfg, reference, "rbf_mfac")
+    assert not run.diverged
+    assert len(run.t) == len(reference)
+    assert rmse_deg(run).max() < 0.5
+    assert np.rad2deg(np.abs(run.error)).max() < 2.0
+
+
+@pytest.mark.parametrize("name", ["rbf_mfac", "mfac"])
+def test_rbf_mfac_printed_sign_diverges_on_the_plant(stage_cfg, reference, name):
+    # The paper's printed +k1 de1 (Eq. 20) in place of the derived -k1 de1: the erratum.
+    run = rollout(stage_cfg, reference, name, printed_sign=True)
+    assert run.diverged
+    assert run.diverged_time_s is not None and run.diverged_time_s < reference.duration_s
