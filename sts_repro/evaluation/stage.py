@@ -183,21 +183,43 @@ def run(cfg: DictConfig) -> dict:
 def write_outputs(cfg: DictConfig, metrics: pd.DataFrame, rollouts: list[Rollout], out_dir: Path):
     """Table 8, Figs. 9-13 and the rerun recording; returns the paths written."""
     from sts_repro.report.figures import evaluation_figures
-    from sts_repro.report.tables import table8
+    from sts_repro.report.tables import write_table8, write_table9
 
-    markdown, latex = table8(metrics)
-    from sts_repro.artifacts import write_text
-
-    write_text(out_dir / "table8.md", markdown)
-    write_text(out_dir / "table8.tex", latex)
-    print(markdown)
-    figures = evaluation_figures(rollouts, out_dir / "figures")
-    outputs = {"table8_markdown": markdown, "figures": figures}
+    tables = write_table8(metrics, out_dir)
+    print(tables[0].read_text())
+    if metrics["controller"].str.contains("_seed").any() and "mfac" in set(metrics["controller"]):
+        tables += write_table9(metrics, out_dir)
+        print(tables[-1].read_text())
+    figures = evaluation_figures(rollouts, out_dir / "figures", metrics=metrics)
+    outputs = {"tables": tables, "figures": figures}
     if cfg.logging.enabled:
-        from sts_repro.logging.recording import log_evaluation
-
-        outputs["recording"] = log_evaluation(cfg, rollouts)
+        outputs.update(log_evaluation(cfg, rollouts))
     return outputs
+
+
+def log_evaluation(cfg: DictConfig, rollouts: list[Rollout], prefix: str = "evaluate") -> dict:
+    """Off-screen videos of every run and the rerun recording ``<prefix>.rrd``."""
+    from sts_repro.logging.recording import write_evaluation_recording
+    from sts_repro.logging.video import render_rollout_video
+
+    model = SitToStandPhysics.from_config(cfg.plant).model.ptr
+    videos = {}
+    if cfg.logging.video.enabled:
+        settings = {k: v for k, v in cfg.logging.video.items() if k != "enabled"}
+        for rollout in rollouts:
+            path = Path(cfg.paths.video_dir) / f"{prefix}_{rollout.controller}.mp4"
+            videos[rollout.controller] = render_rollout_video(model, rollout, path, **settings)
+    recording = write_evaluation_recording(
+        Path(cfg.paths.rerun_dir) / f"{prefix}.rrd",
+        rollouts,
+        model=model,
+        videos=videos,
+        prefix=prefix,
+        scene_rate_hz=float(cfg.logging.scene_rate_hz),
+        series_rate_hz=cfg.logging.series_rate_hz,
+        application_id=str(cfg.logging.application_id),
+    )
+    return {"recording": recording, "videos": {k: v.path for k, v in videos.items()}}
 
 
 def resolved_config(cfg: DictConfig) -> dict:

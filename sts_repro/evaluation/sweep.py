@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from sts_repro.artifacts import write_csv, write_text
+from sts_repro.artifacts import write_csv
 from sts_repro.evaluation.metrics import rollout_metrics
 from sts_repro.evaluation.stage import (
     EvaluationError,
@@ -88,7 +88,7 @@ def run(cfg: DictConfig) -> dict:
 def aggregate(cfg: DictConfig) -> dict:
     """Gather the cells into ``robustness.csv``, ``table10.md`` and the sweep figure."""
     from sts_repro.report.figures import sweep_figure
-    from sts_repro.report.tables import table10
+    from sts_repro.report.tables import write_table10
 
     files = sorted(cells_dir(cfg).glob("*.csv"))
     if not files:
@@ -98,8 +98,7 @@ def aggregate(cfg: DictConfig) -> dict:
     frame = frame.sort_values(["controller", "disturbed_joint", "magnitude_nm", "joint", "seed"])
     out_dir = Path(cfg.paths.sweep_dir)
     write_csv(out_dir / "robustness.csv", frame)
-    markdown = table10(frame)
-    write_text(out_dir / "table10.md", markdown)
+    markdown = write_table10(frame, out_dir)[0].read_text()
     figure = sweep_figure(frame, out_dir / "robustness")
     print(markdown)
     diverged = frame[frame["diverged"].astype(bool)]

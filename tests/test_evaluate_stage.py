@@ -1,0 +1,131 @@
+"""The evaluation stage end to end on a 2 s reference, and the sweep on the joblib launcher."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+
+from sts_repro.evaluation import stage as evaluate_stage
+
+from .conftest import CONF_DIR, ROOT
+
+
+@pytest.fixture(scope="module")
+def reference_artifacts(tmp_path_factory):
+    """A reference artifact made by the reference stage into a temporary directory."""
+    from sts_repro.reference.stage import run as reference_run
+
+    artifacts = tmp_path_factory.mktemp("artifacts")
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        cfg = compose(config_name="reference", overrides=[f"paths.artifacts_dir={artifacts}"])
+    reference_run(cfg)
+    return artifacts
+
+
+def compose_evaluate(artifacts, *overrides, duration_s=2.0):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(
+            config_name="evaluate",
+            overrides=[
+                f"paths.artifacts_dir={artifacts}",
+                f"evaluation.duration_s={duration_s}",
+                *overrides,
+            ],
+        )
+
+
+@pytest.mark.slow
+def test_short_evaluation_writes_every_artifact(reference_artifacts):
+    cfg = compose_evaluate(
+        reference_artifacts, "logging.video.width=160", "logging.video.height=120"
+    )
+    result = evaluate_stage.run(cfg)
+    out = reference_artifacts / "evaluation"
+    metrics = pd.read_csv(out / "metrics.csv")
+    assert list(metrics.columns[:8]) == [
+        "controller",
+        "joint",
+        "rmse_deg",
+        "mae_deg",
+        "peak_error_deg",
+        "rms_torque_nm",
+        "peak_torque_nm",
+        "diverged",
+    ]
+    names = ["pid", "lqr", "smc", "mfac"]
+    assert sorted(metrics.controller.unique()) == sorted(names)
+    assert set(metrics.joint) == {"hip", "knee", "ankle", "average"}
+    assert np.isfinite(metrics[["rmse_deg", "peak_torque_nm"]].to_numpy()).all()
+    for name in names:
+        series = np.load(out / f"{name}.npz")
+        assert series["q"].shape == (2001, 2, 3)
+        assert series["torque_nm"].shape == (2001, 2, 3)
+    for name in ("table8.md", "table8.tex"):
+        assert (out / name).stat().st_size > 0
+    for figure in (
+        "fig09_hip_tracking",
+        "fig10_knee_tracking",
+        "fig11_ankle_tracking",
+        "fig12_torques",
+        "fig13_rmse_radar",
+    ):
+        for suffix in (".png", ".pdf"):
+            assert (out / "figures" / f"{figure}{suffix}").stat().st_size > 0
+    assert (reference_artifacts / "rerun" / "evaluate.rrd").stat().st_size > 0
+    for name in names:
+        assert (reference_artifacts / "videos" / f"evaluate_{name}.mp4").stat().st_size > 0
+    assert "proposed" in result["skipped"] or "proposed" not in cfg.controllers
+
+
+def test_one_controller_override_changes_its_gain(reference_artifacts):
+    cfg = compose_evaluate(
+        reference_artifacts, "controller=pid", "controller.kp.hip=250", "logging.enabled=false"
+    )
+    assert list(evaluate_stage.selected_controllers(cfg)) == ["pid"]
+    assert cfg.controller.kp.hip == 250
+    base = evaluate_stage.run(
+        compose_evaluate(reference_artifacts, "controller=pid", "logging.enabled=false")
+    )
+    changed = evaluate_stage.run(cfg)
+    rmse = lambda r: r["metrics"].set_index("joint").loc["hip", "rmse_deg"]  # noqa: E731
+    assert rmse(base) != rmse(changed)
+
+
+def test_printed_sign_is_reported_diverged(reference_artifacts):
+    """The paper's printed +k1*de1 (the erratum) diverges over the full cycle."""
+    cfg = compose_evaluate(
+        reference_artifacts,
+        "controller=mfac",
+        "controller.printed_sign=true",
+        "logging.enabled=false",
+        duration_s="null",
+    )
+    metrics = evaluate_stage.run(cfg)["metrics"]
+    assert metrics["diverged"].all()
+    assert metrics["diverged_time_s"].notna().all()
+    assert np.isfinite(metrics["rmse_deg"]).all()  # computed over the time it ran
+
+
+def test_missing_reference_is_named(tmp_path):
+    cfg = compose_evaluate(tmp_path, "logging.enabled=false")
+    with pytest.raises(
+        evaluate_stage.EvaluationError, match="reference.npz: reference artifact not found"
+    ):
+        evaluate_stage.run(cfg)
+    assert not (tmp_path / "evaluation").exists()
+
+
+def test_unknown_controller_fails_clearly(reference_artifacts):
+    command = [
+        sys.executable,
+        "-m",
+        "pipelines.evaluate",
+        "controller=nosuch",
+        f"paths.artifacts_dir={reference_artifacts}",
+    ]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0
+    assert "nosuch" in done.stderr
