@@ -1,4 +1,4 @@
-"""sts_repro: a reproducible sit-to-stand exoskeleton control pipeline (MuJoCo, dm-control, TorchRL)."""
+"""sts_repro: a reproducible sit-to-stand exoskeleton control pipeline (MuJoCo, TorchRL)."""
 
 import os
 

@@ -164,7 +164,9 @@ def test_synthetic_with_the_recorded_seated_ankle_enters_the_support_soon_after_
     from sts_repro.reference.stage import build_reference, static_check
     from sts_repro.task import SitToStandPhysics
 
-    cfg = compose_reference("plant.postures_deg.seated.ankle=7", "plant.postures_deg.seated.knee=90")
+    cfg = compose_reference(
+        "plant.postures_deg.seated.ankle=7", "plant.postures_deg.seated.knee=90"
+    )
     physics = SitToStandPhysics.from_config(cfg.plant)
     ref, meta = build_reference(cfg, physics)
     assert meta["synthetic"]["seat_off_hip_needed_deg"] is None
