@@ -1,4 +1,4 @@
-# SMC benchmark, paper Table 6 and Eqs. 25-26: s = de + lam e (e = q - q_ref),
+# SMC benchmark, paper Table 6 and Sec. 4: s = de + lam e (e = q - q_ref),
 # u = u_eq - k sat(s / phi), u_eq = M (qdd_ref - lam de) + b from the plant's
 # symmetric closed-loop tree model (no seat contact).
 _target_: sts_repro.controllers.smc.SMC

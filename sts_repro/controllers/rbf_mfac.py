@@ -152,7 +152,7 @@ class RBFMFAC:
         input gain ``a`` (``error_unit``/s^2 per Nm), the backstepping gains ``k1, k2``
         (1/s), the robust gain ``K_r``, the adaptation gain ``lambda_A`` and the leakage
         ``eta`` (1/s). ``k1, k2, K_r`` are the nominal gains the gain scale multiplies.
-    torque_limits_nm : (3,) symmetric saturation limits (Eq. 24).
+    torque_limits_nm : (3,) symmetric saturation limits of ``sat(tau_raw)``.
     centres_rad : (3, 5, 4) RBF centres in rad and rad/s (converted to
         ``rbf_input_unit``).
     width : Gaussian width ``sigma``, in ``rbf_input_unit``.
@@ -217,7 +217,8 @@ class RBFMFAC:
         # The loop runs in radians. Every term of a*tau is linear in the unit, so working in
         # ``error_unit`` is the same law with a/c in place of a and W/c in place of W.
         self._gain_out = self._c / self.a  # Nm per rad/s^2
-        self._neg_inv_2s2 = -0.5 / self.width**2
+        # ||c x - c C||^2 / (2 sigma^2) with x, C in rad: fold the input unit into the width.
+        self._neg_inv_2s2 = -0.5 * (self._cx / self.width) ** 2
         self._decay = (1.0 - self.dt_s * self.eta)[:, None]  # (3, 1) over neurons
         self._adapt = self.dt_s * self.lambda_a
         self._neg_lim = -self.torque_limits_nm
@@ -243,7 +244,7 @@ class RBFMFAC:
         self._x = np.empty((N_INPUTS, 2, 3))
         self._xs = tuple(self._x[k] for k in range(N_INPUTS))
         self._xv = self._x[:, :, :, None]
-        self._centres_t = np.ascontiguousarray(self.centres.transpose(2, 0, 1)[:, None])
+        self._centres_t = np.ascontiguousarray(centres.transpose(2, 0, 1)[:, None])  # rad
         self._d = np.empty((N_INPUTS, 2, 3, N_NEURONS))
         self._h = np.empty((2, 3, N_NEURONS))
         self._wh = np.empty((2, 3, N_NEURONS))
@@ -378,13 +379,12 @@ class RBFMFAC:
         np.multiply(self.k1, e1, out=e2)
         e2 += de1  # e2 = qd - beta = de1 + k1 e1
 
-        # RBF activations h (2, 3, 5) of x = [q, qd, q_d, qd_d] in rbf_input_unit.
+        # RBF activations h (2, 3, 5) of x = [q, qd, q_d, qd_d] (rbf_input_unit via the width).
         x0, x1, x2, x3 = self._xs
-        cx = self._cx
-        np.multiply(q, cx, out=x0)
-        np.multiply(qd, cx, out=x1)
-        np.multiply(q_ref, cx, out=x2)
-        np.multiply(qd_ref, cx, out=x3)
+        np.copyto(x0, q)
+        np.copyto(x1, qd)
+        np.copyto(x2, q_ref)
+        np.copyto(x3, qd_ref)
         d, h, wh = self._d, self._h, self._wh
         np.subtract(self._xv, self._centres_t, out=d)
         np.square(d, out=d)

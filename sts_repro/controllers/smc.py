@@ -1,6 +1,7 @@
 r"""Boundary-layer sliding-mode control with a computed-torque equivalent control.
 
-The paper's benchmark SMC (Eqs. 25-26), per joint with ``e = q - q_ref``:
+The paper's benchmark SMC (Sec. 4, sliding surface and switching law), per joint with
+``e = q - q_ref``:
 
 .. math::
 
@@ -21,6 +22,13 @@ split equally over them. It leaves out the seat contact and the weld constraint 
 ``u_eq`` over-estimates the load; the switching term ``K sat(s/Phi)`` and the sliding
 surface have to absorb that model error. The same ``(M, b)`` is applied to both sides,
 each side with its own error.
+
+Inside the layer the switching term is a rate feedback of gain ``K c / Phi`` (Nm per
+rad/s). With Table 6's ``Phi`` in degrees that is about 1e4 Nm s/rad at the hip, and a
+1 kHz loop stays smooth only while ``dt K c / (Phi J) < 2`` with ``J`` the joint's
+effective inertia (at most the hip's ``M_jj`` of about 4 kg m^2, less in the coupled
+chain): it does not, and the switching term alternates between about ``+K`` and ``-K``
+from tick to tick (boundary-layer chattering at the sampling rate).
 """
 
 from __future__ import annotations
