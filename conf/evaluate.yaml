@@ -5,6 +5,7 @@ defaults:
   - plant: default
   - paths: default
   - disturbance: default
+  - logging: default
   - controller@controllers.pid: pid
   - controller@controllers.lqr: lqr
   - controller@controllers.smc: smc
@@ -17,9 +18,6 @@ evaluation:
   error_bound_deg: 30.0     # a tracking error beyond this marks a run diverged
   control_timestep_s: 0.02  # the agent step (TD3 acts at 50 Hz)
   only: null                # e.g. [pid, smc]: a subset of `controllers`
-
-logging:
-  enabled: false
 
 hydra:
   job:
