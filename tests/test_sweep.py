@@ -1,0 +1,67 @@
+"""A tiny disturbance sweep on the joblib launcher writes robustness.csv with the expected rows."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+
+from .conftest import CONF_DIR, ROOT
+
+
+@pytest.mark.slow
+def test_tiny_sweep_on_joblib(tmp_path):
+    from sts_repro.reference.stage import run as reference_run
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        reference_run(
+            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
+        )
+    command = [
+        sys.executable,
+        "-m",
+        "pipelines.sweep",
+        "--multirun",
+        f"paths.artifacts_dir={tmp_path}",
+        "controller=pid",
+        "disturbance.joint=knee",
+        "disturbance.magnitude_nm=0,12",
+        "disturbance.start_s=0.5",
+        "disturbance.duration_s=0.5",
+        "evaluation.duration_s=1.5",
+    ]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "joblib" in (tmp_path / "sweep" / "jobs" / "multirun.yaml").read_text()
+    frame = pd.read_csv(tmp_path / "sweep" / "robustness.csv")
+    assert list(frame.columns[:3]) == ["controller", "seed", "disturbed_joint"]
+    assert len(frame) == 2 * 3  # two magnitudes x three tracked joints
+    assert set(frame.magnitude_nm) == {0, 12}
+    assert set(frame.joint) == {"hip", "knee", "ankle"}
+    knee = frame[frame.joint == "knee"].set_index("magnitude_nm")["rmse_deg"]
+    assert knee[12] > knee[0]  # the disturbance shows in the disturbed joint's tracking
+    assert (tmp_path / "sweep" / "table10.md").stat().st_size > 0
+    assert (tmp_path / "sweep" / "robustness.png").stat().st_size > 0
+
+
+def test_sweep_refuses_a_window_outside_the_episode(tmp_path):
+    from sts_repro.evaluation import sweep
+    from sts_repro.reference.stage import run as reference_run
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        reference_run(
+            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
+        )
+        cfg = compose(
+            config_name="sweep",
+            overrides=[
+                f"paths.artifacts_dir={tmp_path}",
+                "controller=pid",
+                "disturbance.joint=hip",
+                "evaluation.duration_s=2.0",
+            ],
+        )
+    with pytest.raises(ValueError, match="outside the 2.0 s episode"):
+        sweep.run(cfg)
+    assert not (tmp_path / "sweep").exists()
