@@ -37,6 +37,13 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
+def stage_config(cfg: DictConfig) -> dict:
+    """The resolved config without Hydra's own node (unresolvable outside a job)."""
+    plain = OmegaConf.to_container(cfg, resolve=False)
+    plain.pop("hydra", None)
+    return OmegaConf.to_container(OmegaConf.create(plain), resolve=True)
+
+
 def run_stage(stage: str, run: Callable[[DictConfig], dict], cfg: DictConfig, out_dir: str) -> dict:
     """Run ``run(cfg)``; a ``ValueError`` (bad input, bad config) becomes one line on
     stderr and exit code 2. On success, ``<out_dir>/timing.json`` records the wall time,
@@ -54,7 +61,7 @@ def run_stage(stage: str, run: Callable[[DictConfig], dict], cfg: DictConfig, ou
         {
             "stage": stage,
             "wall_time_s": wall,
-            "config": OmegaConf.to_container(cfg, resolve=True),
+            "config": stage_config(cfg),
             "packages": package_versions(),
         },
     )
