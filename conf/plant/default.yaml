@@ -41,7 +41,12 @@ exoskeleton:
 
 joints:
   damping_nms_per_rad: 0.5        # all hinges: numerical/tissue damping
-  armature_kgm2: 0.01
+  armature_kgm2: 0.01              # passive hip rotation hinges
+  # Reflected rotor inertia of each actuated joint (rotor ~1e-4 kg m^2 through a ~140:1
+  # drive). It also sets the smallest inertia the discrete 1 kHz loop sees: with 0.01 the
+  # paper's derivative gains (in degrees) chatter between the torque limits on the closed
+  # chain (README, reproduction notes).
+  actuator_armature_kgm2: 2.0
   hip_rotation_stiffness_nm_per_rad: 50.0   # passive, not actuated (paper Sec. 2.1)
   hip_rotation_damping_nms_per_rad: 5.0
   range_deg:

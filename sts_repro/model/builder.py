@@ -174,6 +174,9 @@ def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
 
     damping = float(jcfg["damping_nms_per_rad"])
     armature = float(jcfg["armature_kgm2"])
+    actuator_armature = float(jcfg["actuator_armature_kgm2"])
+    if actuator_armature < 0 or armature < 0:
+        raise PlantConfigError("plant.joints armature values must be >= 0 kg m^2")
     ranges = {k: np.deg2rad(v).tolist() for k, v in jcfg["range_deg"].items()}
     for key in ("hip", "knee", "ankle", "hip_rotation"):
         lo, hi = ranges[key]
@@ -214,7 +217,8 @@ def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
             axis=axis,
             range=ranges[range_key],
             damping=extra.pop("damping", damping),
-            armature=armature,
+            # Actuated hinges carry the reflected inertia of the exoskeleton's motor.
+            armature=armature if "rotation" in name else actuator_armature,
             **extra,
         )
 
