@@ -1,0 +1,511 @@
+"""The three TD3 gain-scheduling agents (hip, knee, ankle) as one TorchRL agent group.
+
+Each joint type has its own agent: an actor :math:`\\mu_{\\theta_j}` and two critics
+:math:`Q_{\\varphi_{j,1}}, Q_{\\varphi_{j,2}}`, none of their parameters shared with the
+other agents (paper, Section 3.4: "three independent agents"). TorchRL holds the three in
+one ``("agents",)`` group so that a single :class:`~torchrl.objectives.TD3Loss` call
+updates all of them with batched matrix products; the agent dimension is a batch
+dimension of every weight, so the agents stay mathematically independent:
+
+.. math::
+
+    h^{(j)}_{l+1} = \\sigma\\big(h^{(j)}_l W^{(j)}_l + b^{(j)}_l\\big), \\qquad
+    \\mu_{\\theta_j}(s) = \\tanh\\big(h^{(j)}_L W^{(j)}_L + b^{(j)}_L\\big) \\in [-1, 1]^3 .
+
+The loss is reduced by the mean over batch *and* agents, which scales agent ``j``'s
+gradient by ``1/n_agents``; Adam is invariant to a constant gradient scale (up to its
+``eps``), so the update equals three separate TD3 updates.
+
+Keys (TorchRL's multi-agent convention): ``("agents", "observation")`` ``(*B, 3, 6)``,
+``("agents", "action")`` ``(*B, 3, 3)``, ``("agents", "reward" | "done" | "terminated")``
+``(*B, 3, 1)``, ``("agents", "state_action_value")`` ``(*B, 3, 1)``.
+
+Choices where the paper is silent (all in ``conf/td3``):
+
+- hidden activation ReLU (MATLAB's default TD3 networks use ``reluLayer``; the paper
+  only states the tanh output), Glorot-uniform weights and zero biases (the defaults of
+  MATLAB's ``fullyConnectedLayer``);
+- critic loss: squared error (Eq. 36), ``loss_function="l2"`` rather than TorchRL's
+  default smooth-L1;
+- exploration noise decay: MATLAB's rule :math:`\\sigma_{k+1} = \\max(\\sigma_{\\min},
+  \\sigma_k (1 - d))` per agent step (:class:`DecayingGaussianNoise`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import Bounded, Composite
+from torchrl.modules import AdditiveGaussianModule, MultiAgentMLP
+from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+
+AGENTS = "agents"
+OBSERVATION_KEY = (AGENTS, "observation")
+ACTION_KEY = (AGENTS, "action")
+REWARD_KEY = (AGENTS, "reward")
+DONE_KEY = (AGENTS, "done")
+TERMINATED_KEY = (AGENTS, "terminated")
+STATE_ACTION_VALUE_KEY = (AGENTS, "state_action_value")
+
+NETWORK_KINDS = ("agent_group_mlp", "multiagent_mlp")
+_ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
+
+
+class TD3ConfigError(ValueError):
+    """A ``td3`` config value is missing or out of range."""
+
+
+class AgentGroupMLP(nn.Module):
+    """Independent MLPs of ``n_agents`` agents evaluated with one ``baddbmm`` per layer.
+
+    Layer ``l`` holds ``weight_l`` ``(n_agents, in, out)`` and ``bias_l``
+    ``(n_agents, 1, out)``; agent ``j`` sees only its own inputs and weights:
+    :math:`h^{(j)}_{l+1} = \\sigma(h^{(j)}_l W^{(j)}_l + b^{(j)}_l)`. Same role as
+    ``MultiAgentMLP(centralized=False, share_params=False)``, without its per-call
+    ``vmap`` over agents and parameter swapping (see
+    :func:`~sts_repro.rl.training.bench_update`).
+
+    Parameters
+    ----------
+    in_features, out_features : int
+        Per-agent input and output sizes.
+    n_agents : int
+        Number of agents (the agent dimension is ``-2`` of inputs and outputs).
+    hidden : sequence of int
+        Hidden layer widths.
+    activation : str
+        Hidden activation: ``relu``, ``tanh`` or ``elu``.
+    """
+
+    def __init__(
+        self,
+        in_features: int,
+        out_features: int,
+        n_agents: int,
+        hidden: Sequence[int],
+        activation: str = "relu",
+    ) -> None:
+        super().__init__()
+        if activation not in _ACTIVATIONS:
+            raise TD3ConfigError(
+                f"td3.activation: unknown {activation!r}; use one of {', '.join(_ACTIVATIONS)}"
+            )
+        self.n_agents = int(n_agents)
+        self.in_features = int(in_features)
+        self.out_features = int(out_features)
+        self.activation = activation
+        sizes = [self.in_features, *map(int, hidden), self.out_features]
+        self.weights = nn.ParameterList(
+            nn.Parameter(torch.empty(self.n_agents, fan_in, fan_out))
+            for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True)
+        )
+        self.biases = nn.ParameterList(
+            nn.Parameter(torch.zeros(self.n_agents, 1, fan_out)) for fan_out in sizes[1:]
+        )
+        self.reset_parameters()
+        self._act_inplace = {"relu": torch.relu_, "tanh": torch.tanh_, "elu": nn.functional.elu_}[
+            activation
+        ]
+
+    def reset_parameters(self) -> None:
+        """Glorot-uniform weights, zero biases (MATLAB ``fullyConnectedLayer`` defaults)."""
+        with torch.no_grad():
+            for w, b in zip(self.weights, self.biases, strict=True):
+                bound = math.sqrt(6.0 / (w.shape[1] + w.shape[2]))
+                w.uniform_(-bound, bound)
+                b.zero_()
+
+    def layers(self) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """``[(W (n_agents, in, out), b (n_agents, 1, out)), ...]`` detached, input first."""
+        return [(w.detach(), b.detach()) for w, b in zip(self.weights, self.biases, strict=True)]
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
+        lead = x.shape[:-2]
+        # (..., n_agents, in) -> (n_agents, batch, in): the agent dim is bmm's batch dim.
+        h = x.reshape(-1, self.n_agents, x.shape[-1]).transpose(0, 1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                # In place: baddbmm's backward does not need its output, the activation's does.
+                h = self._act_inplace(h)
+        return h.transpose(0, 1).reshape(*lead, self.n_agents, h.shape[-1])
+
+
+def _glorot_multiagent_mlp_(net: MultiAgentMLP) -> None:
+    # MultiAgentMLP stores nn.Linear weights stacked over agents: (n_agents, out, in).
+    with torch.no_grad():
+        for key, p in net.params.items(include_nested=True, leaves_only=True):
+            name = key[-1] if isinstance(key, tuple) else key
+            if name == "weight":
+                bound = math.sqrt(6.0 / (p.shape[-1] + p.shape[-2]))
+                p.uniform_(-bound, bound)
+            elif name == "bias":
+                p.zero_()
+
+
+def multiagent_mlp_layers(net: MultiAgentMLP) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The layers of a ``MultiAgentMLP`` as ``[(W (n, in, out), b (n, 1, out)), ...]``."""
+    flat = net.params.flatten_keys(".")
+    keys = sorted(
+        (k for k in flat.keys() if k.endswith(".weight") or k == "weight"),
+        key=lambda k: [int(s) if s.isdigit() else s for s in k.split(".")],
+    )
+    out = []
+    for k in keys:
+        w = flat[k].detach()
+        b = flat[k[: -len("weight")] + "bias"].detach()
+        out.append((w.transpose(-1, -2), b.unsqueeze(-2)))
+    return out
+
+
+def make_agent_network(
+    in_features: int,
+    out_features: int,
+    n_agents: int,
+    hidden: Sequence[int],
+    activation: str = "relu",
+    kind: str = "agent_group_mlp",
+) -> nn.Module:
+    """Per-agent (decentralized, unshared) MLP for the agent group.
+
+    ``kind="agent_group_mlp"`` builds :class:`AgentGroupMLP`;
+    ``kind="multiagent_mlp"`` builds TorchRL's
+    ``MultiAgentMLP(centralized=False, share_params=False)``. Both use Glorot-uniform
+    weights and zero biases, map ``(*B, n_agents, in)`` to ``(*B, n_agents, out)`` and
+    concatenate several inputs on the last dimension.
+    """
+    if kind == "agent_group_mlp":
+        return AgentGroupMLP(in_features, out_features, n_agents, hidden, activation)
+    if kind == "multiagent_mlp":
+        if activation not in _ACTIVATIONS:
+            raise TD3ConfigError(
+                f"td3.activation: unknown {activation!r}; use one of {', '.join(_ACTIVATIONS)}"
+            )
+        net = MultiAgentMLP(
+            n_agent_inputs=in_features,
+            n_agent_outputs=out_features,
+            n_agents=n_agents,
+            centralized=False,
+            share_params=False,
+            depth=len(hidden),
+            num_cells=list(map(int, hidden)),
+            activation_class=_ACTIVATIONS[activation],
+        )
+        _glorot_multiagent_mlp_(net)
+        return net
+    raise TD3ConfigError(f"td3.network: unknown {kind!r}; use one of {', '.join(NETWORK_KINDS)}")
+
+
+def network_layers(net: nn.Module) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Batched layers ``[(W (n, in, out), b (n, 1, out)), ...]`` of either network kind."""
+    if isinstance(net, AgentGroupMLP):
+        return net.layers()
+    if isinstance(net, MultiAgentMLP):
+        return multiagent_mlp_layers(net)
+    raise TypeError(f"not an agent-group network: {type(net).__name__}")
+
+
+def action_spec(n_agents: int, action_dim: int) -> Bounded:
+    """Leaf action spec: ``[-1, 1]^{n_agents x action_dim}`` (Eq. 26)."""
+    return Bounded(low=-1.0, high=1.0, shape=(n_agents, action_dim), dtype=torch.float32)
+
+
+def make_actor(
+    n_agents: int,
+    obs_dim: int,
+    action_dim: int,
+    hidden: Sequence[int],
+    activation: str = "relu",
+    kind: str = "agent_group_mlp",
+) -> TensorDictModule:
+    """Deterministic actors :math:`a_j = \\tanh(\\mathrm{MLP}_j(s_j)) \\in [-1, 1]^{3}`.
+
+    Reads ``("agents", "observation")`` ``(*B, n, obs_dim)``, writes
+    ``("agents", "action")`` ``(*B, n, action_dim)``. The network is ``module[0]``.
+    """
+    net = make_agent_network(obs_dim, action_dim, n_agents, hidden, activation, kind)
+    return TensorDictModule(
+        nn.Sequential(net, nn.Tanh()), in_keys=[OBSERVATION_KEY], out_keys=[ACTION_KEY]
+    )
+
+
+def make_critic(
+    n_agents: int,
+    obs_dim: int,
+    action_dim: int,
+    hidden: Sequence[int],
+    activation: str = "relu",
+    kind: str = "agent_group_mlp",
+) -> TensorDictModule:
+    """Per-agent critic :math:`Q_j(s_j, a_j)` on its own observation and action (linear output)."""
+    net = make_agent_network(obs_dim + action_dim, 1, n_agents, hidden, activation, kind)
+    return TensorDictModule(
+        net, in_keys=[OBSERVATION_KEY, ACTION_KEY], out_keys=[STATE_ACTION_VALUE_KEY]
+    )
+
+
+class DecayingGaussianNoise(AdditiveGaussianModule):
+    """Additive Gaussian exploration with MATLAB's multiplicative std decay.
+
+    :math:`a = \\mathrm{clip}(\\mu(s) + \\sigma_k \\epsilon, -1, 1)`, :math:`\\epsilon \\sim
+    \\mathcal{N}(0, I)`, and after each agent step :math:`\\sigma_{k+1} = \\max(\\sigma_{\\min},
+    \\sigma_k (1 - d))` (MATLAB ``GaussianActionNoise``: ``StandardDeviationDecayRate``,
+    ``StandardDeviationMin``). TorchRL's :meth:`AdditiveGaussianModule.step` anneals
+    linearly instead; only :meth:`step` is replaced.
+    """
+
+    def __init__(
+        self,
+        spec: Bounded,
+        sigma_init: float,
+        decay_rate: float,
+        sigma_min: float = 0.0,
+        *,
+        action_key=ACTION_KEY,
+    ) -> None:
+        if not 0.0 <= decay_rate < 1.0:
+            raise TD3ConfigError(f"td3.exploration.decay_rate must be in [0, 1), got {decay_rate}")
+        if not 0.0 <= sigma_min <= sigma_init:
+            raise TD3ConfigError(
+                f"td3.exploration: need 0 <= sigma_min <= sigma ({sigma_min} vs {sigma_init})"
+            )
+        super().__init__(
+            spec=spec,
+            sigma_init=float(sigma_init),
+            sigma_end=float(sigma_min),
+            annealing_num_steps=1,
+            action_key=action_key,
+        )
+        self.decay_rate = float(decay_rate)
+        # float64: 50,000 float32 products drift ~1e-5 relative from (1-d)^n. The action
+        # stays float32 (a 0-dim tensor does not promote it).
+        self.register_buffer("sigma", self.sigma.double())
+
+    def step(self, frames: int = 1) -> None:
+        """Apply ``n = frames`` agent steps of decay.
+
+        :math:`\\sigma \\leftarrow \\max(\\sigma_{\\min}, \\sigma (1-d)^{n})`
+        """
+        self.sigma.data.copy_(
+            torch.maximum(self.sigma_end, self.sigma * (1.0 - self.decay_rate) ** int(frames))
+        )
+
+
+def _get(cfg: Mapping[str, Any], dotted: str) -> Any:
+    node: Any = cfg
+    for part in dotted.split("."):
+        try:
+            node = node[part]
+        except (KeyError, TypeError, AttributeError):
+            raise TD3ConfigError(f"td3 config: missing key {dotted!r}") from None
+    return node
+
+
+@dataclass
+class TD3Agents:
+    """Everything one TD3 update needs, built once (optimizers over the right parameters).
+
+    Attributes
+    ----------
+    actor : TensorDictModule
+        The deterministic actor group (the trained artefact: ``actor.state_dict()``).
+    policy : TensorDictSequential
+        ``actor`` followed by :attr:`noise`: the exploration policy.
+    noise : DecayingGaussianNoise
+    loss : TD3Loss
+        Holds actor/critic parameters and their target copies.
+    actor_optim, critic_optim : torch.optim.Adam
+    target_updater : SoftUpdate
+        Polyak update :math:`\\varphi' \\leftarrow \\xi\\varphi + (1-\\xi)\\varphi'` of
+        all target parameters.
+    policy_delay : int
+        Actor and target updates happen every ``policy_delay``-th critic update (TD3's
+        delayed policy update; TD3Loss does not delay anything itself).
+    """
+
+    actor: TensorDictModule
+    policy: TensorDictSequential
+    noise: DecayingGaussianNoise
+    loss: TD3Loss
+    actor_optim: torch.optim.Optimizer
+    critic_optim: torch.optim.Optimizer
+    target_updater: SoftUpdate
+    policy_delay: int
+    n_updates: int = 0
+
+    def update(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """One TD3 gradient step on a sampled batch; returns ``(loss_qvalue, loss_actor or None)``.
+
+        Every call updates both critics on
+        :math:`y = r + \\gamma (1 - d) \\min_i Q_{\\varphi_i'}(s', \\tilde a)`,
+        :math:`\\tilde a = \\mathrm{clip}(\\mu_{\\theta'}(s') + \\mathrm{clip}(\\epsilon, -c, c),
+        -1, 1)`; every ``policy_delay``-th call also
+        updates the actor on :math:`-Q_{\\varphi_1}(s, \\mu_\\theta(s))` and soft-updates
+        every target. Off-delay calls run only :meth:`TD3Loss.value_loss`, so they do not
+        pay for the actor loss they would discard.
+        """
+        update_actor = self.n_updates % self.policy_delay == self.policy_delay - 1
+        self.n_updates += 1
+        if not update_actor:
+            loss_q, _ = self.loss.value_loss(batch)
+            self.critic_optim.zero_grad(set_to_none=True)
+            loss_q.backward()
+            self.critic_optim.step()
+            return loss_q.detach(), None
+        out = self.loss(batch)
+        loss_q, loss_a = out["loss_qvalue"], out["loss_actor"]
+        self.critic_optim.zero_grad(set_to_none=True)
+        self.actor_optim.zero_grad(set_to_none=True)
+        # One backward: the actor loss reads the critics through detached parameters, so
+        # its gradient reaches only the actor, and no step may run before both backward.
+        (loss_q + loss_a).backward()
+        self.critic_optim.step()
+        self.actor_optim.step()
+        self.target_updater.step()
+        return loss_q.detach(), loss_a.detach()
+
+    def state_dict(self) -> dict[str, Any]:
+        """Loss (actor, critics, targets), optimizers, noise std and update counter."""
+        return {
+            "loss": self.loss.state_dict(),
+            "actor_optim": self.actor_optim.state_dict(),
+            "critic_optim": self.critic_optim.state_dict(),
+            "sigma": self.noise.sigma.detach().clone(),
+            "n_updates": self.n_updates,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Inverse of :meth:`state_dict`."""
+        self.loss.load_state_dict(state["loss"])
+        self.actor_optim.load_state_dict(state["actor_optim"])
+        self.critic_optim.load_state_dict(state["critic_optim"])
+        self.noise.sigma.data.copy_(state["sigma"])
+        self.n_updates = int(state["n_updates"])
+
+
+def make_td3_loss(
+    actor: TensorDictModule,
+    critic: TensorDictModule,
+    spec: Bounded,
+    *,
+    gamma: float,
+    policy_noise: float,
+    noise_clip: float,
+    num_critics: int = 2,
+    loss_function: str = "l2",
+    deactivate_vmap: bool = False,
+) -> TD3Loss:
+    """TorchRL ``TD3Loss`` on the agent-group keys with a TD(0) target of discount ``gamma``."""
+    loss = TD3Loss(
+        actor,
+        critic,
+        action_spec=spec,
+        num_qvalue_nets=num_critics,
+        policy_noise=policy_noise,
+        noise_clip=noise_clip,
+        loss_function=loss_function,
+        delay_actor=True,
+        delay_qvalue=True,
+        deactivate_vmap=deactivate_vmap,
+    )
+    loss.set_keys(
+        action=ACTION_KEY,
+        state_action_value=STATE_ACTION_VALUE_KEY,
+        reward=REWARD_KEY,
+        done=DONE_KEY,
+        terminated=TERMINATED_KEY,
+    )
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
+    return loss
+
+
+def _adam(params, lr: float) -> torch.optim.Adam:
+    # fused=True: one kernel for all tensors of an agent group (CPU supported since torch 2.4).
+    return torch.optim.Adam(list(params), lr=lr, fused=True)
+
+
+def build_td3(cfg: Mapping[str, Any], n_agents: int, obs_dim: int, action_dim: int) -> TD3Agents:
+    """Build actor, critics, exploration, ``TD3Loss``, Adam optimizers and ``SoftUpdate``.
+
+    Parameters
+    ----------
+    cfg : mapping
+        The ``td3`` config node (``conf/td3/paper.yaml``).
+    n_agents, obs_dim, action_dim : int
+        Agent-group sizes (3 agents, 6 observations, 3 actions in the paper).
+    """
+    hidden = list(_get(cfg, "actor_hidden"))
+    critic_hidden = list(_get(cfg, "critic_hidden"))
+    activation = str(_get(cfg, "activation"))
+    kind = str(_get(cfg, "network"))
+    policy_delay = int(_get(cfg, "policy_delay"))
+    if policy_delay < 1:
+        raise TD3ConfigError(f"td3.policy_delay must be >= 1, got {policy_delay}")
+    spec = action_spec(n_agents, action_dim)
+    actor = make_actor(n_agents, obs_dim, action_dim, hidden, activation, kind)
+    critic = make_critic(n_agents, obs_dim, action_dim, critic_hidden, activation, kind)
+    noise = DecayingGaussianNoise(
+        spec,
+        sigma_init=float(_get(cfg, "exploration.sigma")),
+        decay_rate=float(_get(cfg, "exploration.decay_rate")),
+        sigma_min=float(_get(cfg, "exploration.sigma_min")),
+    )
+    policy = TensorDictSequential(actor, noise)
+    loss = make_td3_loss(
+        actor,
+        critic,
+        spec,
+        gamma=float(_get(cfg, "gamma")),
+        policy_noise=float(_get(cfg, "target_policy_noise")),
+        noise_clip=float(_get(cfg, "target_noise_clip")),
+        num_critics=int(_get(cfg, "num_critics")),
+        loss_function=str(_get(cfg, "loss_function")),
+        deactivate_vmap=bool(_get(cfg, "deactivate_vmap")),
+    )
+    target_updater = SoftUpdate(loss, tau=float(_get(cfg, "tau")))
+    actor_optim = _adam(loss.actor_network_params.values(True, True), float(_get(cfg, "actor_lr")))
+    critic_optim = _adam(
+        loss.qvalue_network_params.values(True, True), float(_get(cfg, "critic_lr"))
+    )
+    return TD3Agents(
+        actor=actor,
+        policy=policy,
+        noise=noise,
+        loss=loss,
+        actor_optim=actor_optim,
+        critic_optim=critic_optim,
+        target_updater=target_updater,
+        policy_delay=policy_delay,
+    )
+
+
+def agent_group_specs(n_agents: int, obs_dim: int, action_dim: int) -> dict[str, Composite]:
+    """Observation, action, reward and done specs of the ``("agents",)`` group (unbatched env).
+
+    Returns a dict with keys ``observation``, ``action``, ``reward``, ``done`` (the
+    latter holding ``done`` and ``terminated``), each a :class:`Composite` with an
+    ``agents`` sub-composite of shape ``(n_agents,)``.
+    """
+    from torchrl.data import Categorical, Unbounded
+
+    def group(**leaves):
+        return Composite({AGENTS: Composite(leaves, shape=(n_agents,))})
+
+    return {
+        "observation": group(observation=Unbounded(shape=(n_agents, obs_dim), dtype=torch.float32)),
+        "action": group(action=action_spec(n_agents, action_dim)),
+        "reward": group(reward=Unbounded(shape=(n_agents, 1), dtype=torch.float32)),
+        "done": group(
+            done=Categorical(n=2, shape=(n_agents, 1), dtype=torch.bool),
+            terminated=Categorical(n=2, shape=(n_agents, 1), dtype=torch.bool),
+        ),
+    }

@@ -1,0 +1,268 @@
+"""TD3 agent group (TorchRL TD3Loss, SoftUpdate, exploration) on a toy env of the real specs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, check_env_specs, set_exploration_type
+
+from sts_repro.rl.agents import (
+    ACTION_KEY,
+    OBSERVATION_KEY,
+    AgentGroupMLP,
+    DecayingGaussianNoise,
+    TD3ConfigError,
+    action_spec,
+    agent_group_specs,
+    build_td3,
+    make_agent_network,
+    network_layers,
+)
+from sts_repro.rl.training import make_replay_buffer, random_transitions
+
+from .conftest import CONF_DIR
+
+N, OBS, ACT = 3, 6, 3
+
+
+@pytest.fixture()
+def td3_cfg():
+    return OmegaConf.to_container(OmegaConf.load(CONF_DIR / "td3" / "paper.yaml"))
+
+
+class ToyGainEnv(EnvBase):
+    """Three agents, obs 6, action 3: x <- 0.9 x + 0.1 pad(action); reward -|x|^2 per agent."""
+
+    def __init__(self, horizon: int = 10):
+        super().__init__(device="cpu", batch_size=torch.Size([]))
+        specs = agent_group_specs(N, OBS, ACT)
+        self.observation_spec = specs["observation"]
+        self.action_spec = specs["action"]
+        self.reward_spec = specs["reward"]
+        self.done_spec = specs["done"]
+        self.horizon = horizon
+
+    def _reset(self, td=None):
+        self.t = 0
+        self.x = torch.ones(N, OBS)
+        return TensorDict(
+            {
+                "agents": TensorDict(
+                    {
+                        "observation": self.x.clone(),
+                        "done": torch.zeros(N, 1, dtype=torch.bool),
+                        "terminated": torch.zeros(N, 1, dtype=torch.bool),
+                    },
+                    [N],
+                )
+            },
+            [],
+        )
+
+    def _step(self, td):
+        a = td.get(ACTION_KEY)
+        self.x = 0.9 * self.x + 0.1 * torch.cat([a, a], -1)
+        self.t += 1
+        done = torch.full((N, 1), self.t >= self.horizon)
+        reward = -(self.x**2).sum(-1, keepdim=True)
+        return TensorDict(
+            {
+                "agents": TensorDict(
+                    {
+                        "observation": self.x.clone(),
+                        "reward": reward,
+                        "done": done,
+                        "terminated": done.clone(),
+                    },
+                    [N],
+                )
+            },
+            [],
+        )
+
+    def _set_seed(self, seed):
+        return None
+
+
+def test_toy_env_has_the_group_specs_and_the_policy_acts_in_bounds(td3_cfg):
+    env = ToyGainEnv()
+    check_env_specs(env)
+    torch.manual_seed(0)
+    agents = build_td3(td3_cfg, N, OBS, ACT)
+    with set_exploration_type(ExplorationType.RANDOM), torch.no_grad():
+        rollout = env.rollout(10, agents.policy)
+    action = rollout.get(ACTION_KEY)
+    assert action.shape == (10, N, ACT)
+    assert action.abs().max() <= 1.0
+    assert rollout.get(("next", "agents", "reward")).shape == (10, N, 1)
+
+
+@pytest.mark.parametrize("kind", ["agent_group_mlp", "multiagent_mlp"])
+def test_agents_are_independent(kind):
+    torch.manual_seed(0)
+    net = make_agent_network(OBS, ACT, N, [16, 16], "relu", kind)
+    x = torch.randn(5, N, OBS)
+    y = net(x)
+    x2 = x.clone()
+    x2[:, 1] += 10.0  # perturb agent 1's input only
+    y2 = net(x2)
+    assert y.shape == (5, N, ACT)
+    torch.testing.assert_close(y[:, [0, 2]], y2[:, [0, 2]])
+    assert not torch.allclose(y[:, 1], y2[:, 1])
+    # no parameter is shared: every weight has a leading agent dimension
+    for w, b in network_layers(net):
+        assert w.shape[0] == N and b.shape[0] == N
+
+
+def test_agent_group_mlp_computes_what_multiagent_mlp_computes():
+    torch.manual_seed(1)
+    reference = make_agent_network(OBS + ACT, 1, N, [32, 32], "relu", "multiagent_mlp")
+    ours = AgentGroupMLP(OBS + ACT, 1, N, [32, 32], "relu")
+    with torch.no_grad():
+        for (w, b), w_ours, b_ours in zip(
+            network_layers(reference), ours.weights, ours.biases, strict=True
+        ):
+            w_ours.copy_(w)
+            b_ours.copy_(b)
+    obs, act = torch.randn(7, N, OBS), torch.rand(7, N, ACT)
+    torch.testing.assert_close(ours(obs, act), reference(obs, act))
+
+
+def test_actor_is_tanh_bounded_and_glorot_initialised(td3_cfg):
+    torch.manual_seed(0)
+    agents = build_td3(td3_cfg, N, OBS, ACT)
+    net = agents.actor.module[0]
+    w0, b0 = network_layers(net)[0]
+    assert torch.all(b0 == 0)
+    bound = math.sqrt(6 / (OBS + 128))
+    assert w0.abs().max() <= bound and w0.abs().max() > 0.9 * bound
+    td = TensorDict({OBSERVATION_KEY: 1e3 * torch.randn(64, N, OBS)}, [64])
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        a = agents.actor(td).get(ACTION_KEY)
+    assert a.shape == (64, N, ACT) and a.abs().max() <= 1.0
+
+
+def test_exploration_std_decays_by_matlab_rule_and_actions_are_clipped():
+    spec = action_spec(N, ACT)
+    noise = DecayingGaussianNoise(spec, sigma_init=0.3, decay_rate=1e-5)
+    for _ in range(1000):
+        noise.step()
+    assert float(noise.sigma) == pytest.approx(0.3 * (1 - 1e-5) ** 1000, rel=1e-5)
+    noise.step(49_000)
+    assert float(noise.sigma) == pytest.approx(0.3 * (1 - 1e-5) ** 50_000, rel=1e-4)
+    floor = DecayingGaussianNoise(spec, sigma_init=0.3, decay_rate=0.5, sigma_min=0.1)
+    floor.step(10)
+    assert float(floor.sigma) == pytest.approx(0.1)
+    td = TensorDict({ACTION_KEY: torch.full((N, ACT), 0.99)}, [])
+    torch.manual_seed(0)
+    with set_exploration_type(ExplorationType.RANDOM):
+        out = DecayingGaussianNoise(spec, sigma_init=0.3, decay_rate=0.0)(td.clone()).get(
+            ACTION_KEY
+        )
+    assert out.max() <= 1.0 and not torch.allclose(out, td.get(ACTION_KEY))
+    with pytest.raises(TD3ConfigError, match="decay_rate"):
+        DecayingGaussianNoise(spec, sigma_init=0.3, decay_rate=1.5)
+
+
+def _flat(params):
+    return torch.cat([p.detach().flatten() for p in params.values(True, True)])
+
+
+def test_update_delays_the_actor_and_soft_updates_targets(td3_cfg):
+    torch.manual_seed(0)
+    agents = build_td3({**td3_cfg, "batch_size": 32}, N, OBS, ACT)
+    rb = make_replay_buffer(500, 32)
+    rb.extend(random_transitions(500, N, OBS, ACT))
+    loss = agents.loss
+    actor0 = _flat(loss.actor_network_params)
+    critic0 = _flat(loss.qvalue_network_params)
+    target_actor0 = _flat(loss.target_actor_network_params)
+    target_critic0 = _flat(loss.target_qvalue_network_params)
+    torch.testing.assert_close(actor0, target_actor0)
+
+    loss_q, loss_a = agents.update(rb.sample())  # 1st: critics only
+    assert loss_a is None and torch.isfinite(loss_q)
+    torch.testing.assert_close(_flat(loss.actor_network_params), actor0)
+    torch.testing.assert_close(_flat(loss.target_qvalue_network_params), target_critic0)
+    assert not torch.allclose(_flat(loss.qvalue_network_params), critic0)
+
+    critic1 = _flat(loss.qvalue_network_params)
+    target_critic1 = _flat(loss.target_qvalue_network_params)
+    loss_q, loss_a = agents.update(rb.sample())  # 2nd: actor + targets too
+    assert loss_a is not None and torch.isfinite(loss_a)
+    actor2 = _flat(loss.actor_network_params)
+    assert not torch.allclose(actor2, actor0)
+    # Polyak: target <- target + tau (param - target), after this update's optimizer steps
+    tau = td3_cfg["tau"]
+    expected_actor = target_actor0 + tau * (actor2 - target_actor0)
+    torch.testing.assert_close(_flat(loss.target_actor_network_params), expected_actor)
+    critic2 = _flat(loss.qvalue_network_params)
+    expected_critic = target_critic1 + tau * (critic2 - target_critic1)
+    torch.testing.assert_close(_flat(loss.target_qvalue_network_params), expected_critic)
+    assert not torch.allclose(critic2, critic1)
+
+
+def test_td_target_uses_the_group_reward_and_terminated_keys(td3_cfg):
+    torch.manual_seed(0)
+    agents = build_td3(td3_cfg, N, OBS, ACT)
+    batch = random_transitions(16, N, OBS, ACT)
+    terminated = torch.zeros(16, N, 1, dtype=torch.bool)
+    terminated[:8] = True
+    batch.set(("next", "agents", "terminated"), terminated)
+    batch.set(("next", "agents", "done"), terminated.clone())
+    _, meta = agents.loss.value_loss(batch)
+    reward = batch.get(("next", "agents", "reward")).squeeze(-1)
+    target, next_value = meta["target_value"], meta["next_state_value"]
+    assert target.shape == (16, N)
+    torch.testing.assert_close(target[:8], reward[:8])
+    torch.testing.assert_close(target[8:], reward[8:] + td3_cfg["gamma"] * next_value[8:])
+
+
+def test_updates_improve_the_toy_critic(td3_cfg):
+    """The critic loss falls on a fixed buffer: the update wiring learns."""
+    torch.manual_seed(0)
+    agents = build_td3({**td3_cfg, "batch_size": 64}, N, OBS, ACT)
+    data = random_transitions(2000, N, OBS, ACT)
+    # a learnable reward: r = -|obs|^2 per agent, non-terminal
+    data.set(("next", "agents", "reward"), -(data.get(OBSERVATION_KEY) ** 2).sum(-1, keepdim=True))
+    rb = make_replay_buffer(2000, 64)
+    rb.extend(data)
+    first = np.mean([float(agents.loss.value_loss(rb.sample())[0].detach()) for _ in range(5)])
+    for _ in range(150):
+        agents.update(rb.sample())
+    last = np.mean([float(agents.loss.value_loss(rb.sample())[0].detach()) for _ in range(5)])
+    assert last < 0.5 * first
+
+
+def test_bad_td3_config_is_named(td3_cfg):
+    with pytest.raises(TD3ConfigError, match="td3.network"):
+        build_td3({**td3_cfg, "network": "transformer"}, N, OBS, ACT)
+    with pytest.raises(TD3ConfigError, match="td3.policy_delay"):
+        build_td3({**td3_cfg, "policy_delay": 0}, N, OBS, ACT)
+    cfg = dict(td3_cfg)
+    del cfg["gamma"]
+    with pytest.raises(TD3ConfigError, match="'gamma'"):
+        build_td3(cfg, N, OBS, ACT)
+
+
+def test_bench_update_reports_torchrl_beside_plain(td3_cfg):
+    from sts_repro.rl.training import bench_update
+
+    result = bench_update(
+        {**td3_cfg, "batch_size": 16, "actor_hidden": [16, 16], "critic_hidden": [16, 16]},
+        threads=(1,),
+        n_updates=8,
+        warmup=2,
+        blocks=2,
+        buffer_transitions=200,
+    )
+    variants = {r["variant"] for r in result["results"]}
+    assert variants == {"torchrl/agent_group_mlp", "torchrl/multiagent_mlp", "plain"}
+    assert all(r["ms_per_update"] > 0 and r["threads"] == 1 for r in result["results"])
+    assert torch.get_num_threads() >= 1
