@@ -10,7 +10,7 @@ RRD ?= artifacts/rerun/evaluate.rrd
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: reproduce reference train evaluate sweep report bench view test lint clean
+.PHONY: reproduce reference train evaluate sweep report bench units view test lint clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON_BOOT) >/dev/null 2>&1 || { echo "error: $(PYTHON_BOOT) not found (set PYTHON_BOOT=...)"; exit 1; }
@@ -32,6 +32,9 @@ sweep: $(STAMP)
 
 report: $(STAMP)
 	$(PY) -m pipelines.report $(ARGS)
+
+units: $(STAMP)
+	$(PY) -m pipelines.units $(ARGS)
 
 bench: $(STAMP)
 	$(PY) -m pipelines.bench $(ARGS)
