@@ -21,6 +21,8 @@ def run(cfg: DictConfig) -> dict:
     reference = load_stage_reference(cfg)
     rows = []
     for name, controller_cfg in cfg.controllers.items():
+        if controller_cfg.get("scheduler") is not None:
+            continue  # the TD3 policy was trained with one unit
         for unit in UNITS:
             node = controller_cfg.copy()
             node.error_unit = unit
