@@ -1,0 +1,63 @@
+# Primary config of the train stage: `python -m pipelines.train` (one seed) or
+# `make train` (= `--multirun`: seeds 0,1,2 on the joblib launcher, 2 workers, one torch
+# thread each). Examples:
+#   make train ARGS="seed=4"                         # one other seed
+#   make train ARGS="td3.exploration.sigma=0.2"      # a TD3 hyperparameter, all seeds
+#   python -m pipelines.train seed=0 train.episodes=5
+defaults:
+  - _self_
+  - plant: default
+  - paths: default
+  - td3: paper
+  - controller: rbf_mfac          # the low-level controller inside the env (Table 5 nominal gains)
+  - logging: default
+  # The launcher must be chosen here or on the command line: Hydra ignores it inside a
+  # swept experiment config (DESIGN.md).
+  - override hydra/launcher: joblib
+
+seed: 0
+
+train:
+  reference_path: ${paths.reference_dir}/reference.npz
+  out_dir: ${paths.training_dir}/seed_${seed}
+  episodes: 100               # Table 7 / Fig. 14
+  max_episode_steps: null     # null: the whole reference (10 s / 0.02 s = 500, Table 7)
+  checkpoint_every: 5         # episodes between checkpoints (and at the end)
+  resume: true                # continue from <out_dir>/checkpoint.pt when it exists
+  average_window: 5           # average_reward window (MATLAB ScoreAveragingWindowLength default)
+  torch_threads: 1
+
+env:
+  control_timestep_s: 0.02    # Table 7 sample time: 20 physics ticks at 1 kHz
+  duration_s: null            # null: the whole reference; e.g. 0.4 for a quick run
+  unsafe_error_deg: 30.0      # |q - q_d| beyond this on any joint ends the episode (terminated)
+  # Eq. 30 weights (not in the paper). Signals in deg, deg/s, Nm; each square averaged over
+  # the two legs. e2 ~ k1 e1 with k1 ~ 50-230 1/s, so w_v ~ 1/k1^2 weighs it like e1; the
+  # torque term is a small effort penalty (a 100 Nm torque costs as much as 0.3 deg of error).
+  reward:
+    w_p: 1.0                  # per deg^2
+    w_v: 1.0e-4               # per (deg/s)^2
+    w_tau: 1.0e-5             # per Nm^2
+  # Each observation component is divided by its scale so that all are O(1) for the
+  # networks (the paper gives no normalisation).
+  obs_scale:
+    e1_deg: 1.0
+    e2_deg_s: 100.0
+    q_deg: 90.0
+    q_d_deg: 90.0
+    tau_prev_nm: 100.0
+    rho: 1.0
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: ${paths.artifacts_dir}/hydra/train
+  sweep:
+    dir: ${paths.training_dir}/jobs
+    subdir: seed_${seed}
+  sweeper:
+    params:
+      seed: 0,1,2
+  launcher:
+    n_jobs: 2

@@ -1,0 +1,243 @@
+"""A trained TD3 gain scheduler at evaluation time: load, validate, act at 50 Hz.
+
+``policy.pt`` is the actor group's state dict (written by
+:func:`sts_repro.rl.training.save_policy`), loaded with ``torch.load(weights_only=True)``
+and checked key by key and shape by shape against the actor that ``policy.json``
+describes before any value is used. Inference then runs in numpy: the deterministic
+actor of each agent (no exploration noise),
+
+.. math:: u_j = \\tanh\\big(\\cdots \\sigma(s_j W^{(j)}_1 + b^{(j)}_1) \\cdots W^{(j)}_L
+          + b^{(j)}_L\\big),
+
+about 20 microseconds per call for three 6-128-128-3 agents.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sts_repro.rl.agents import make_actor, network_layers
+from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, OBSERVATION_NAMES, agent_observation
+
+POLICY_FORMAT = "sts_repro.td3_gain_scheduler/1"
+
+
+class PolicyFileError(ValueError):
+    """A policy file is missing, unreadable or not the actor state dict expected."""
+
+
+def read_policy_meta(path: str | Path) -> dict[str, Any]:
+    """``policy.json`` beside a ``policy.pt``: network kind, sizes, obs scales."""
+    path = Path(path)
+    try:
+        meta = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise PolicyFileError(
+            f"{path}: policy description not found (written by `make train`)"
+        ) from None
+    except json.JSONDecodeError as err:
+        raise PolicyFileError(f"{path}: not valid JSON ({err.msg}, line {err.lineno})") from None
+    if not isinstance(meta, dict) or meta.get("format") != POLICY_FORMAT:
+        raise PolicyFileError(f"{path}: not a {POLICY_FORMAT} policy description")
+    for key in ("network", "actor_hidden", "activation", "env"):
+        if key not in meta:
+            raise PolicyFileError(f"{path}: missing key {key!r}")
+    return meta
+
+
+def expected_actor_shapes(meta: Mapping[str, Any]) -> dict[str, torch.Size]:
+    """Key -> shape of the actor state dict that ``meta`` describes."""
+    actor = make_actor(
+        N_AGENTS,
+        OBS_DIM,
+        ACTION_DIM,
+        list(meta["actor_hidden"]),
+        str(meta["activation"]),
+        str(meta["network"]),
+    )
+    return {k: v.shape for k, v in actor.state_dict().items()}
+
+
+def load_actor_state(
+    path: str | Path, expected: Mapping[str, torch.Size]
+) -> dict[str, torch.Tensor]:
+    """Load an actor state dict with ``weights_only=True`` and check it against ``expected``.
+
+    Raises
+    ------
+    PolicyFileError
+        when the file is missing or unreadable, is not a mapping of tensors, lacks or
+        adds a key, or holds a tensor of another shape or a non-finite value; the message
+        names the file and the key.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise PolicyFileError(f"{path}: policy file not found (run `make train`)")
+    try:
+        state = torch.load(path, weights_only=True, map_location="cpu")
+    except Exception as err:  # pickle, zip and weights-only errors alike
+        raise PolicyFileError(
+            f"{path}: not a weights-only loadable state dict ({type(err).__name__})"
+        ) from None
+    if not isinstance(state, Mapping):
+        raise PolicyFileError(f"{path}: expected an actor state dict, got a {type(state).__name__}")
+    missing = [k for k in expected if k not in state]
+    if missing:
+        raise PolicyFileError(f"{path}: missing actor parameter {missing[0]!r}")
+    extra = [k for k in state if k not in expected]
+    if extra:
+        raise PolicyFileError(
+            f"{path}: unexpected key {extra[0]!r} (not an actor state dict of this network)"
+        )
+    for key, shape in expected.items():
+        value = state[key]
+        if not isinstance(value, torch.Tensor):
+            raise PolicyFileError(f"{path}: {key!r} is a {type(value).__name__}, not a tensor")
+        if value.shape != shape:
+            raise PolicyFileError(
+                f"{path}: {key!r} has shape {tuple(value.shape)}, expected {tuple(shape)}"
+            )
+        if not torch.isfinite(value).all():
+            raise PolicyFileError(f"{path}: {key!r} holds non-finite values")
+    return dict(state)
+
+
+class GainSchedulePolicy:
+    """Deterministic actor group in numpy: ``(3, 6)`` observation -> ``(3, 3)`` action in [-1, 1].
+
+    Parameters
+    ----------
+    layers : ``[(W (3, in, out), b (3, 1, out)), ...]``, input layer first.
+    activation : hidden activation (``relu``, ``tanh``, ``elu``).
+    """
+
+    def __init__(
+        self, layers: list[tuple[np.ndarray, np.ndarray]], activation: str = "relu"
+    ) -> None:
+        self.weights = [np.ascontiguousarray(w, dtype=np.float32) for w, _ in layers]
+        self.biases = [np.ascontiguousarray(b, dtype=np.float32) for _, b in layers]
+        if (
+            self.weights[0].shape[:2] != (N_AGENTS, OBS_DIM)
+            or self.weights[-1].shape[-1] != ACTION_DIM
+        ):
+            raise PolicyFileError(
+                f"actor maps {self.weights[0].shape[1]} to {self.weights[-1].shape[-1]} per agent, "
+                f"expected {OBS_DIM} to {ACTION_DIM}"
+            )
+        self.activation = activation
+        self._x = np.zeros((N_AGENTS, 1, OBS_DIM), dtype=np.float32)
+
+    @classmethod
+    def from_state_dict(
+        cls, state: Mapping[str, torch.Tensor], meta: Mapping[str, Any]
+    ) -> GainSchedulePolicy:
+        actor = make_actor(
+            N_AGENTS,
+            OBS_DIM,
+            ACTION_DIM,
+            list(meta["actor_hidden"]),
+            str(meta["activation"]),
+            str(meta["network"]),
+        )
+        actor.load_state_dict(state, strict=True)
+        layers = [(w.numpy(), b.numpy()) for w, b in network_layers(actor.module[0])]
+        return cls(layers, str(meta["activation"]))
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """:math:`u = \\tanh(\\mathrm{MLP}_j(s_j))` per agent; ``observation`` ``(3, 6)``."""
+        x = self._x
+        x[:, 0, :] = observation
+        h = x
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = np.matmul(h, w)
+            h += b
+            if i < last:
+                if self.activation == "relu":
+                    np.maximum(h, 0.0, out=h)
+                elif self.activation == "tanh":
+                    np.tanh(h, out=h)
+                else:  # elu
+                    np.copyto(h, np.where(h > 0, h, np.expm1(np.minimum(h, 0.0))))
+        return np.tanh(h[:, 0, :]).astype(np.float64)
+
+
+def load_policy(
+    policy_path: str | Path, meta_path: str | Path | None = None
+) -> tuple[GainSchedulePolicy, dict]:
+    """Validated policy and its description (``policy.json`` beside ``policy.pt`` by default)."""
+    policy_path = Path(policy_path)
+    meta = read_policy_meta(meta_path or policy_path.with_suffix(".json"))
+    state = load_actor_state(policy_path, expected_actor_shapes(meta))
+    return GainSchedulePolicy.from_state_dict(state, meta), meta
+
+
+class TD3GainScheduler:
+    """The evaluation's gain scheduler: task observation + controller -> ``(3, 3)`` action.
+
+    Builds each agent's observation exactly as the training env does
+    (:func:`sts_repro.rl.env.agent_observation`, with the scales stored in
+    ``policy.json``) and returns the deterministic actor's action; the rollout maps it to
+    gain scales ``1 + 0.5 u``.
+    """
+
+    def __init__(
+        self, policy: GainSchedulePolicy, obs_scale: np.ndarray, name: str = "td3"
+    ) -> None:
+        self.policy = policy
+        self.obs_scale = np.asarray(obs_scale, dtype=np.float32).reshape(OBS_DIM)
+        self.name = name
+        self._obs = np.zeros((N_AGENTS, OBS_DIM), dtype=np.float32)
+
+    def __call__(self, task_obs: Mapping[str, np.ndarray], controller: Any) -> np.ndarray:
+        obs = agent_observation(task_obs, controller.k1, self.obs_scale, self._obs)
+        return self.policy.act(obs)
+
+
+def _gain_mismatch(trained: Mapping[str, Any], used: Mapping[str, Any]) -> str | None:
+    for key in ("a", "k1", "k2", "k_r", "error_unit", "printed_sign"):
+        if key in trained and key in used and trained[key] != used[key]:
+            return key
+    return None
+
+
+def load_gain_scheduler(
+    scheduler_cfg: Mapping[str, Any], seed: int, controller_cfg: Mapping[str, Any] | None = None
+) -> TD3GainScheduler:
+    """The scheduler of one trained seed, from the ``scheduler`` node of a controller config.
+
+    ``scheduler_cfg.policy_path`` holds ``{seed}`` (e.g.
+    ``artifacts/training/seed_{seed}/policy.pt``). When the controller the policy was
+    trained with differs in a nominal gain from ``controller_cfg``, a warning names it.
+    """
+    path = Path(str(scheduler_cfg["policy_path"]).format(seed=int(seed)))
+    policy, meta = load_policy(path)
+    scale_node = meta["env"].get("obs_scale", {})
+    try:
+        obs_scale = np.array([float(scale_node[n]) for n in OBSERVATION_NAMES])
+    except (KeyError, TypeError, ValueError):
+        raise PolicyFileError(
+            f"{path.with_suffix('.json')}: env.obs_scale lacks one of {OBSERVATION_NAMES}"
+        ) from None
+    if controller_cfg is not None and "controller" in meta:
+        from omegaconf import OmegaConf
+
+        used = (
+            OmegaConf.to_container(controller_cfg, resolve=True)
+            if OmegaConf.is_config(controller_cfg)
+            else dict(controller_cfg)
+        )
+        key = _gain_mismatch(meta["controller"], used)
+        if key is not None:
+            trained = meta["controller"][key]
+            print(
+                f"[policy] warning: {path} was trained with controller.{key}={trained!r}, "
+                f"evaluated with {used[key]!r}"
+            )
+    return TD3GainScheduler(policy, obs_scale, name=f"td3_seed{seed}")

@@ -1,0 +1,220 @@
+"""TD3 training runs on 0.4 s episodes: artifacts, checkpoint/resume, determinism, policy files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+
+from sts_repro.rl.agents import make_actor
+from sts_repro.rl.policy import (
+    PolicyFileError,
+    expected_actor_shapes,
+    load_actor_state,
+    load_gain_scheduler,
+    load_policy,
+    read_policy_meta,
+)
+from sts_repro.rl.training import TrainingError, run
+
+from .conftest import CONF_DIR
+
+
+@pytest.fixture(scope="module")
+def reference_path(tmp_path_factory):
+    from sts_repro.reference.stage import run as reference_run
+
+    out = tmp_path_factory.mktemp("rl_train_reference")
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        cfg = compose(config_name="reference", overrides=[f"paths.artifacts_dir={out}"])
+    reference_run(cfg)
+    return out / "reference" / "reference.npz"
+
+
+def tiny_cfg(reference_path, out_dir, *overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(
+            config_name="train",
+            overrides=[
+                f"paths.artifacts_dir={out_dir.parent}",
+                f"train.reference_path={reference_path}",
+                f"train.out_dir={out_dir}",
+                "env.duration_s=0.4",  # 20 agent steps per episode
+                "train.episodes=2",
+                "train.checkpoint_every=1",
+                "td3.batch_size=8",
+                "td3.learning_starts=8",
+                "logging.enabled=false",
+                *overrides,
+            ],
+        )
+
+
+@pytest.fixture(scope="module")
+def first_run(reference_path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("train") / "seed_0"
+    result = run(tiny_cfg(reference_path, out))
+    return out, result
+
+
+def rewards_of(curve: pd.DataFrame) -> np.ndarray:
+    return curve.pivot(index="episode", columns="joint", values="reward")[
+        ["hip", "knee", "ankle"]
+    ].to_numpy()
+
+
+def test_tiny_run_writes_policy_curve_figure_and_checkpoint(first_run):
+    out, result = first_run
+    for name in (
+        "policy.pt",
+        "policy.json",
+        "training_curve.csv",
+        "checkpoint.pt",
+        "fig14_training.png",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    curve = pd.read_csv(out / "training_curve.csv")
+    assert list(curve.columns) == ["episode", "joint", "reward", "average_reward"]
+    assert len(curve) == 2 * 3 and set(curve["joint"]) == {"hip", "knee", "ankle"}
+    hip = curve[curve["joint"] == "hip"]
+    assert hip["average_reward"].iloc[1] == pytest.approx(hip["reward"].mean())
+    assert result["agent_steps"] == 40 and result["updates"] == 40 - 8 + 1
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert ckpt["episode"] == 2
+    state = torch.load(out / "policy.pt", weights_only=True)
+    assert all(isinstance(v, torch.Tensor) for v in state.values())
+    summary = json.loads((out / "training_summary.json").read_text())
+    assert summary["agent_steps"] == 40 and summary["ms_per_update"] > 0
+
+
+def test_rerun_resumes_from_the_checkpoint_and_matches_an_uninterrupted_run(
+    first_run, reference_path, tmp_path, capsys
+):
+    out, first = first_run
+    resumed = run(tiny_cfg(reference_path, out, "train.episodes=3"))
+    assert "resumed" in capsys.readouterr().out
+    assert resumed["agent_steps"] == 60
+    np.testing.assert_array_equal(rewards_of(resumed["curve"])[:2], rewards_of(first["curve"]))
+
+    straight = run(tiny_cfg(reference_path, tmp_path / "seed_0", "train.episodes=3"))
+    # same seed: same first-episode rewards; resumed: the same run as without the kill
+    np.testing.assert_array_equal(rewards_of(straight["curve"]), rewards_of(resumed["curve"]))
+    a = torch.load(out / "policy.pt", weights_only=True)
+    b = torch.load(tmp_path / "seed_0" / "policy.pt", weights_only=True)
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+
+
+def test_another_seed_explores_differently_and_is_recorded_to_rerun(
+    first_run, reference_path, tmp_path
+):
+    from sts_repro.logging.recording import entity_components
+
+    _, first = first_run
+    other = run(
+        tiny_cfg(
+            reference_path,
+            tmp_path / "seed_1",
+            "seed=1",
+            "train.episodes=1",
+            "logging.enabled=true",
+            f"paths.rerun_dir={tmp_path}",
+        )
+    )
+    assert not np.array_equal(rewards_of(other["curve"])[0], rewards_of(first["curve"])[0])
+    contents = entity_components(tmp_path / "train_seed_1.rrd")
+    assert contents["/train/step/reward/hip"]["Scalars:scalars"] == 20
+    assert contents["/train/episode/return/ankle"]["Scalars:scalars"] == 1
+    assert contents["/train/step/gain_scale/knee/Kr"]["Scalars:scalars"] == 20
+
+
+def test_checkpoint_of_another_config_is_refused(first_run, reference_path):
+    out, _ = first_run
+    with pytest.raises(TrainingError, match="checkpoint.pt: written for another config"):
+        run(tiny_cfg(reference_path, out, "td3.tau=0.01"))
+
+
+def test_trained_policy_loads_and_schedules_like_the_actor(first_run, reference_path):
+    out, _ = first_run
+    policy, meta = load_policy(out / "policy.pt")
+    actor = make_actor(3, 6, 3, meta["actor_hidden"], meta["activation"], meta["network"])
+    actor.load_state_dict(torch.load(out / "policy.pt", weights_only=True))
+    obs = np.random.default_rng(0).normal(size=(3, 6)).astype(np.float32)
+    with torch.no_grad():
+        expected = actor(TensorDict({("agents", "observation"): torch.from_numpy(obs)}, []))
+    np.testing.assert_allclose(
+        policy.act(obs), expected.get(("agents", "action")).numpy(), atol=1e-6
+    )
+
+    scheduler = load_gain_scheduler(
+        {"policy_path": str(out.parent / "seed_{seed}" / "policy.pt")}, 0
+    )
+
+    class Ctrl:
+        k1 = np.array([230.0, 150.0, 50.0])
+
+    task_obs = {
+        "joint_angles": np.full((2, 3), 0.3),
+        "joint_velocities": np.zeros((2, 3)),
+        "reference_angles": np.full(3, 0.29),
+        "reference_velocities": np.zeros(3),
+        "torque": np.full((2, 3), 50.0),
+        "phase_fraction": np.array([0.5]),
+    }
+    action = scheduler(task_obs, Ctrl())
+    assert action.shape == (3, 3) and np.abs(action).max() <= 1.0
+
+
+@pytest.fixture()
+def expected(first_run):
+    out, _ = first_run
+    return expected_actor_shapes(read_policy_meta(out / "policy.json"))
+
+
+def test_policy_file_that_is_not_the_expected_state_dict_is_refused(first_run, expected, tmp_path):
+    out, _ = first_run
+    good = torch.load(out / "policy.pt", weights_only=True)
+    key = next(iter(good))
+
+    def write(name, obj):
+        path = tmp_path / name
+        torch.save(obj, path)
+        return path
+
+    with pytest.raises(PolicyFileError, match="policy file not found"):
+        load_actor_state(tmp_path / "missing.pt", expected)
+    with pytest.raises(PolicyFileError, match="expected an actor state dict, got a list"):
+        load_actor_state(write("list.pt", [1, 2]), expected)
+    wrong = dict(good)
+    wrong[key] = torch.zeros(2, 2)
+    with pytest.raises(PolicyFileError, match=rf"wrong.pt: '{key}' has shape \(2, 2\), expected"):
+        load_actor_state(write("wrong.pt", wrong), expected)
+    missing = {k: v for k, v in good.items() if k != key}
+    with pytest.raises(PolicyFileError, match=f"missing actor parameter '{key}'"):
+        load_actor_state(write("short.pt", missing), expected)
+    with pytest.raises(PolicyFileError, match="unexpected key 'extra'"):
+        load_actor_state(write("extra.pt", {**good, "extra": torch.zeros(1)}), expected)
+    with pytest.raises(PolicyFileError, match="not a weights-only loadable state dict"):
+        load_actor_state(write("object.pt", {"x": object()}), expected)
+    (tmp_path / "garbage.pt").write_bytes(b"not a torch file")
+    with pytest.raises(PolicyFileError, match="garbage.pt: not a weights-only loadable"):
+        load_actor_state(tmp_path / "garbage.pt", expected)
+    nan = dict(good)
+    nan[key] = torch.full_like(good[key], float("nan"))
+    with pytest.raises(PolicyFileError, match="non-finite"):
+        load_actor_state(write("nan.pt", nan), expected)
+
+
+def test_train_config_runs_three_seeds_on_two_joblib_workers():
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        cfg = compose(config_name="train", return_hydra_config=True)
+    assert "joblib" in cfg.hydra.launcher._target_.lower()
+    assert cfg.hydra.launcher.n_jobs == 2
+    assert str(cfg.hydra.sweeper.params.seed) == "0,1,2"
+    assert cfg.train.torch_threads == 1
+    assert cfg.train.episodes == 100 and cfg.td3.batch_size == 256
