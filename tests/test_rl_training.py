@@ -218,3 +218,39 @@ def test_train_config_runs_three_seeds_on_two_joblib_workers():
     assert str(cfg.hydra.sweeper.params.seed) == "0,1,2"
     assert cfg.train.torch_threads == 1
     assert cfg.train.episodes == 100 and cfg.td3.batch_size == 256
+
+
+def test_evaluation_schedules_gains_exactly_as_the_training_env(first_run, reference_path):
+    """The proposed controller's rollout (evaluation code path) chooses, step by step, the
+    actions the deterministic actor chooses in the training env: one observation law."""
+    from sts_repro.evaluation.stage import run_controller, truncate_reference
+    from sts_repro.reference.io import load_reference
+    from sts_repro.rl.env import make_gain_env
+
+    out, _ = first_run
+    template = str(out.parent / "seed_{seed}" / "policy.pt")
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        cfg = compose(
+            config_name="evaluate",
+            overrides=[
+                "controller=proposed",
+                f"controller.scheduler.policy_path='{template}'",
+                "controller.scheduler.seeds=[0]",
+                f"evaluation.reference_path={reference_path}",
+                "evaluation.duration_s=0.4",
+            ],
+        )
+    reference = truncate_reference(load_reference(reference_path), 0.4)
+    (rollout,) = run_controller(cfg, cfg.controller, reference)
+    assert rollout.controller == "proposed_seed0" and not rollout.diverged
+    scales = rollout.gain_scale[1::20]  # the scale chosen at each agent step
+
+    env = make_gain_env(tiny_cfg(reference_path, out))
+    policy, _ = load_policy(out / "policy.pt")
+    obs, expected, terminated = env.reset_arrays(), [], False
+    while not terminated:
+        action = policy.act(obs)
+        expected.append(1.0 + 0.5 * action)
+        obs, _, terminated = env.step_arrays(action)
+    np.testing.assert_allclose(scales, np.stack(expected), rtol=1e-6, atol=1e-7)
+    assert np.ptp(scales) > 0  # the policy does change the gains

@@ -260,7 +260,8 @@ class DecayingGaussianNoise(AdditiveGaussianModule):
     \\mathcal{N}(0, I)`, and after each agent step :math:`\\sigma_{k+1} = \\max(\\sigma_{\\min},
     \\sigma_k (1 - d))` (MATLAB ``GaussianActionNoise``: ``StandardDeviationDecayRate``,
     ``StandardDeviationMin``). TorchRL's :meth:`AdditiveGaussianModule.step` anneals
-    linearly instead; only :meth:`step` is replaced.
+    linearly instead, so :meth:`step` is replaced (and the projection onto the action
+    box is a clamp).
     """
 
     def __init__(
@@ -286,9 +287,24 @@ class DecayingGaussianNoise(AdditiveGaussianModule):
             action_key=action_key,
         )
         self.decay_rate = float(decay_rate)
+        self._low = float(spec.space.low.min())
+        self._high = float(spec.space.high.max())
+        if not (
+            torch.all(spec.space.low == self._low) and torch.all(spec.space.high == self._high)
+        ):
+            raise TD3ConfigError(
+                "exploration noise needs the same bounds on every action component"
+            )
         # float64: 50,000 float32 products drift ~1e-5 relative from (1-d)^n. The action
         # stays float32 (a 0-dim tensor does not promote it).
         self.register_buffer("sigma", self.sigma.double())
+
+    def _add_noise(self, action: torch.Tensor) -> torch.Tensor:
+        # The parent's law, a + sigma N(0, I) projected onto the action box; the box is
+        # [-1, 1]^3, so the projection is a clamp (the generic spec projection first tests
+        # membership, which costs more than the actor itself at batch size 1).
+        noisy = action + self.sigma * torch.randn_like(action)
+        return noisy.clamp_(self._low, self._high)
 
     def step(self, frames: int = 1) -> None:
         """Apply ``n = frames`` agent steps of decay.
@@ -351,22 +367,23 @@ class TD3Agents:
         -1, 1)`; every ``policy_delay``-th call also
         updates the actor on :math:`-Q_{\\varphi_1}(s, \\mu_\\theta(s))` and soft-updates
         every target. Off-delay calls run only :meth:`TD3Loss.value_loss`, so they do not
-        pay for the actor loss they would discard.
+        pay for an actor loss they would discard.
         """
         update_actor = self.n_updates % self.policy_delay == self.policy_delay - 1
         self.n_updates += 1
+        # TD3Loss's two halves are called directly: forward() would compute both on every
+        # call and wrap them (and a priority key) in a new TensorDict.
+        loss_q, _ = self.loss.value_loss(batch)
+        self.critic_optim.zero_grad(set_to_none=True)
         if not update_actor:
-            loss_q, _ = self.loss.value_loss(batch)
-            self.critic_optim.zero_grad(set_to_none=True)
             loss_q.backward()
             self.critic_optim.step()
             return loss_q.detach(), None
-        out = self.loss(batch)
-        loss_q, loss_a = out["loss_qvalue"], out["loss_actor"]
-        self.critic_optim.zero_grad(set_to_none=True)
+        loss_a, _ = self.loss.actor_loss(batch)
         self.actor_optim.zero_grad(set_to_none=True)
         # One backward: the actor loss reads the critics through detached parameters, so
-        # its gradient reaches only the actor, and no step may run before both backward.
+        # its gradient reaches only the actor; no optimizer may step before both backward
+        # passes (the actor's graph holds the critic weights).
         (loss_q + loss_a).backward()
         self.critic_optim.step()
         self.actor_optim.step()

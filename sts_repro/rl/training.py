@@ -79,6 +79,17 @@ def make_replay_buffer(capacity: int, batch_size: int) -> TensorDictReplayBuffer
     )
 
 
+def sample_batch(buffer: TensorDictReplayBuffer, batch_size: int) -> TensorDict:
+    """A uniform mini-batch (with replacement) read straight from the buffer's storage.
+
+    The same draw as the buffer's :class:`RandomSampler` (``torch.randint`` over the
+    filled length), without ``sample()``'s sampler/writer/transform bookkeeping, which
+    costs about as much as the indexing itself at 50,000 samples per run.
+    """
+    index = torch.randint(len(buffer), (batch_size,))
+    return buffer.storage.get(index)
+
+
 def random_transitions(n: int, n_agents: int, obs_dim: int, action_dim: int) -> TensorDict:
     """``n`` random transitions with the agent-group layout (for benchmarks and tests)."""
     return TensorDict(
@@ -244,7 +255,7 @@ def bench_update(
     runners = {}
     for name, overrides in variants.items():
         agents = build_td3({**td3_cfg, **overrides}, n_agents, obs_dim, action_dim)
-        runners[name] = lambda agents=agents: agents.update(rb.sample())
+        runners[name] = lambda agents=agents: agents.update(sample_batch(rb, batch))
     plain = PlainBatchedTD3(
         n_agents,
         obs_dim,
@@ -285,7 +296,7 @@ def bench_update(
                         "ms_per_update": statistics.median(vals),
                     }
                 )
-            sample_ms[int(n_threads)] = _median_block_ms(rb.sample, 200, 4)
+            sample_ms[int(n_threads)] = _median_block_ms(lambda: sample_batch(rb, batch), 200, 4)
     finally:
         torch.set_num_threads(old_threads)
     return {
@@ -641,7 +652,7 @@ def run(cfg: Mapping[str, Any]) -> dict[str, Any]:
             step_log.gain_scale[k] = 1.0 + 0.5 * action
             if len(buffer) >= learning_starts:
                 for _ in range(updates_per_step):
-                    loss_q, loss_a = agents.update(buffer.sample())
+                    loss_q, loss_a = agents.update(sample_batch(buffer, batch_size))
                     n_updates += 1
                 step_log.critic_loss[k] = float(loss_q)
                 if loss_a is not None:
