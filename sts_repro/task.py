@@ -61,12 +61,27 @@ class SitToStandPhysics(dm_mujoco.Physics):
         self._seat_geom = m.name2id("seat", "geom")
         self._foot_r_body = m.name2id("foot_r", "body")
         self._foot_r_site = self._standing_foot_position()
-        self._mass_matrix = np.zeros((m.nv, m.nv))
         # Symmetric motion: both legs' hinges of a type move together, hip rotation still.
         self._symmetric_map = np.zeros((m.nv, 3))
         for side in range(2):
             for joint in range(3):
                 self._symmetric_map[self.dof_index[side, joint], joint] = 1.0
+        # closed_loop_dynamics as one matrix-vector product (it runs every tick under SMC):
+        # [vec(M_s^T); b_s] = T [vec(M); qfrc_bias; qfrc_passive] with
+        # T = 1/2 [P^T (x) P^T, 0, 0; 0, P^T, -P^T] (Kronecker product, row-major vec; the
+        # first block's rows permuted to give M_s^T, so [M_s^T; b_s] is a (4, 3) matrix).
+        nv, p = m.nv, self._symmetric_map
+        self._dynamics_input = np.zeros(nv * nv + 2 * nv)
+        self._mass_matrix = self._dynamics_input[: nv * nv].reshape(nv, nv)
+        self._bias_in = self._dynamics_input[nv * nv : nv * nv + nv]
+        self._passive_in = self._dynamics_input[nv * nv + nv :]
+        transpose = [3 * j + i for i in range(3) for j in range(3)]
+        self._dynamics_map = np.zeros((12, nv * nv + 2 * nv))
+        self._dynamics_map[:9, : nv * nv] = 0.5 * np.kron(p.T, p.T)[transpose]
+        self._dynamics_map[9:, nv * nv : nv * nv + nv] = 0.5 * p.T
+        self._dynamics_map[9:, nv * nv + nv :] = -0.5 * p.T
+        self._acceleration_aug = np.ones((2, 4))  # [a_s, 1] per side
+        self._views_of = None
         self._contact_force = np.zeros(6)
         foot_geom = m.name2id("foot_l_geom", "geom")
         half_length = m.geom_size[foot_geom, 0]
@@ -152,10 +167,34 @@ class SitToStandPhysics(dm_mujoco.Physics):
         -------
         M : (3, 3) kg m^2, b : (3,) Nm.
         """
-        mujoco.mj_fullM(self.model.ptr, self.data.ptr, self._mass_matrix)
-        p = self._symmetric_map
-        bias = self.data.qfrc_bias - self.data.qfrc_passive
-        return 0.5 * (p.T @ self._mass_matrix @ p), 0.5 * (p.T @ bias)
+        rows = self._dynamics_rows()
+        return rows[:3].T, rows[3]
+
+    def closed_loop_torque(self, acceleration: np.ndarray) -> np.ndarray:
+        """Per-side torque that the model of :meth:`closed_loop_dynamics` needs for the
+        per-side symmetric accelerations ``acceleration`` ``(2, 3)`` rad/s^2, Nm ``(2, 3)``:
+
+        .. math:: \\tau_s = M a_s + b \\quad (s = \\text{right, left})
+
+        computed as one product ``[a_s, 1] [M^T; b]`` (SMC's equivalent control, every tick).
+        """
+        aug = self._acceleration_aug
+        aug[:, :3] = acceleration
+        return np.dot(aug, self._dynamics_rows())
+
+    def _dynamics_rows(self) -> np.ndarray:
+        """``(4, 3)`` ``[M_s^T; b_s]`` at the current state (see closed_loop_dynamics)."""
+        data = self.data
+        if data is not self._views_of:
+            # Raw MuJoCo handles and array views, refreshed if the physics swaps its data.
+            raw = data.ptr
+            self._views_of = data
+            self._raw = (self.model.ptr, raw, raw.qfrc_bias, raw.qfrc_passive)
+        m, d, qfrc_bias, qfrc_passive = self._raw
+        mujoco.mj_fullM(m, d, self._mass_matrix)
+        self._bias_in[...] = qfrc_bias
+        self._passive_in[...] = qfrc_passive
+        return np.dot(self._dynamics_map, self._dynamics_input).reshape(4, 3)
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics ticks, through the closed loop when one is attached."""
@@ -211,6 +250,10 @@ class ClosedLoop:
 
     With ``record=True`` every tick's time, joint angles, torques and ``qpos`` are kept
     in preallocated arrays (see :meth:`log`).
+
+    The ``q`` and ``qd`` a controller receives are the loop's own ``(2, 3)`` buffers,
+    refilled every tick (no allocation on the hot path): a controller that keeps them
+    beyond the call must copy them.
     """
 
     def __init__(
@@ -245,6 +288,25 @@ class ClosedLoop:
         self._dof_index = physics.dof_index
         if not np.array_equal(physics.actuator_index.ravel(), np.arange(6)):
             raise PlantConfigError("actuators must be declared in ACTUATED_JOINTS order")
+        # Views of the MjData arrays the tick touches (each attribute access of MjData
+        # builds a new view, ~0.25 us), made once like the handles above; ctrl as (2, 3)
+        # in ACTUATED_JOINTS order, so the controller's torque is assigned without ravel().
+        d = self._d
+        self._views = (
+            d.qpos,
+            d.qvel,
+            d.actuator_force,
+            d.ctrl.reshape(2, 3),
+            d.qfrc_applied,
+            d.warning[_BAD_QACC],
+        )
+        # The measured (2, 3) joint angles and velocities, refilled every tick from
+        # per-side slices of qpos/qvel (cheaper than fancy indexing inside the loop).
+        self._q = np.empty((2, 3))
+        self._qd = np.empty((2, 3))
+        rows_q = _row_copies(self._q, d.qpos, self._qpos_index)
+        rows_qd = _row_copies(self._qd, d.qvel, self._dof_index)
+        self._gather = None if rows_q is None or rows_qd is None else rows_q + rows_qd
         if disturbance is not None:
             sides = [SIDES.index(s) for s in disturbance.sides]
             self._disturbance_dofs = physics.dof_index[sides, JOINTS.index(disturbance.joint)]
@@ -295,41 +357,51 @@ class ClosedLoop:
         qpos_index, dof_index = self._qpos_index, self._dof_index
         torque_fn = self.controller.torque
         bound = self.error_bound_rad
-        ctrl, qpos, qvel, force = d.ctrl, d.qpos, d.qvel, d.actuator_force
+        qpos, qvel, force, ctrl, applied, bad_qacc = self._views
+        bad_qacc_count = self._bad_qacc_count
+        step1, step2, max_reduce = mujoco.mj_step1, mujoco.mj_step2, np.maximum.reduce
         record = self.record
         if record:
             log_qpos, log_qvel, log_torque = self._qpos, self._qvel, self._torque
         if self.disturbance is not None:
-            applied, dofs = d.qfrc_applied, self._disturbance_dofs
+            dofs = self._disturbance_dofs
             on_tick, off_tick = self._disturbance_ticks
             magnitude = self.disturbance.magnitude_nm
         else:
             on_tick = off_tick = -1
-        k = self.tick
-        end = min(k + n_ticks, self.n_ticks)
-        while k < end:
-            mujoco.mj_step1(m, d)
-            q = qpos[qpos_index]
+        k = start = self.tick
+        q, qd, sliced = self._q, self._qd, self._gather is not None
+        if sliced:
+            (q0, qpos0), (q1, qpos1), (qd0, qvel0), (qd1, qvel1) = self._gather
+        for k in range(start, min(start + n_ticks, self.n_ticks)):
+            step1(m, d)
+            if sliced:
+                q0[...] = qpos0
+                q1[...] = qpos1
+                qd0[...] = qvel0
+                qd1[...] = qvel1
+            else:
+                q[...] = qpos[qpos_index]
+                qd[...] = qvel[dof_index]
             if k % DIVERGENCE_CHECK_TICKS == 0 and not (
-                np.abs(q - ref_q[k]).max() <= bound
-                and d.warning[_BAD_QACC].number == self._bad_qacc_count
+                max_reduce(np.abs(q - ref_q[k]), axis=None) <= bound
+                and bad_qacc.number == bad_qacc_count
             ):
                 self.diverged = True
                 self.diverged_time_s = float(ref_t[k])
                 break
-            ctrl[:] = torque_fn(
-                ref_t[k], q, qvel[dof_index], ref_q[k], ref_qd[k], ref_qdd[k]
-            ).ravel()
+            ctrl[...] = torque_fn(ref_t[k], q, qd, ref_q[k], ref_qd[k], ref_qdd[k])
             if k == on_tick:
                 applied[dofs] = magnitude
             elif k == off_tick:
                 applied[dofs] = 0.0
-            mujoco.mj_step2(m, d)
-            k += 1
+            step2(m, d)
             if record:
-                log_qpos[k] = qpos
-                log_qvel[k] = qvel
-                log_torque[k] = force
+                log_qpos[k + 1] = qpos
+                log_qvel[k + 1] = qvel
+                log_torque[k + 1] = force
+        else:
+            k = min(start + n_ticks, self.n_ticks)
         self.tick = k
         self.last_torque = force.reshape(2, 3).copy()
 
@@ -348,6 +420,22 @@ class ClosedLoop:
             "torque": self._torque[:end].reshape(end, 2, 3).copy(),
             "qpos": qpos.copy(),
         }
+
+
+def _row_copies(
+    dst: np.ndarray, src: np.ndarray, index: np.ndarray
+) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """``[(dst[i], src view), ...]`` when every row of ``index`` is an evenly spaced run
+    of addresses (a slice of ``src``), else ``None``: copying the rows then equals
+    ``dst[...] = src[index]``."""
+    pairs = []
+    for row, idx in zip(dst, index, strict=True):
+        step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
+        if step == 0 or np.any(np.diff(idx) != step):
+            return None
+        stop = int(idx[-1]) + step
+        pairs.append((row, src[int(idx[0]) : (stop if stop >= 0 else None) : step]))
+    return pairs
 
 
 class SitToStand(base.Task):
@@ -406,8 +494,8 @@ class SitToStand(base.Task):
         loop = self.closed_loop
         k = min(loop.tick, len(self.reference) - 1)
         obs = collections.OrderedDict()
-        obs["joint_angles"] = physics.joint_angles().copy()
-        obs["joint_velocities"] = physics.joint_velocities().copy()
+        obs["joint_angles"] = physics.joint_angles()  # fancy indexing: already a copy
+        obs["joint_velocities"] = physics.joint_velocities()
         obs["reference_angles"] = self.reference.q[k].copy()
         obs["reference_velocities"] = self.reference.qd[k].copy()
         obs["torque"] = np.array(loop.last_torque, copy=True)
@@ -417,7 +505,10 @@ class SitToStand(base.Task):
     def get_reward(self, physics: SitToStandPhysics) -> float:
         """Negative mean squared tracking error, rad^2 (the RL env defines its own)."""
         k = min(self.closed_loop.tick, len(self.reference) - 1)
-        return -float(np.mean((physics.joint_angles() - self.reference.q[k]) ** 2))
+        err = physics.joint_angles() - self.reference.q[k]
+        np.square(err, out=err)
+        # np.mean's own arithmetic (sum, then divide) without its Python wrapper.
+        return -float(np.add.reduce(err, axis=None) / err.size)
 
     def get_termination(self, physics: SitToStandPhysics) -> float | None:
         loop = self.closed_loop

@@ -160,9 +160,13 @@ class LQR:
             None if design_inertia_kgm2 is None else np.asarray(design_inertia_kgm2, float)
         )
         # Fold the unit conversion into the gains: u = -(Ke c e_rad + Kde c de_rad).
-        self._k_e = -self._scale * self.gains[:, 0]
-        self._k_de = -self._scale * self.gains[:, 1]
-        self._tmp = np.empty((2, 3))
+        # Stored at the (2, 3) shape they meet: a ufunc on arrays this small costs about
+        # twice as much when it broadcasts a (3,) operand.
+        shape = (2, 3)
+        self._k_e = np.ascontiguousarray(np.broadcast_to(-self._scale * self.gains[:, 0], shape))
+        self._k_de = np.ascontiguousarray(np.broadcast_to(-self._scale * self.gains[:, 1], shape))
+        self._ref = np.empty(shape)
+        self._tmp = np.empty(shape)
 
     @classmethod
     def from_config(cls, params: Mapping[str, Any], physics: Any) -> LQR:
@@ -230,10 +234,12 @@ class LQR:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the ``(2, 3)`` LQR torque in Nm."""
-        tmp = self._tmp
-        np.subtract(q, q_ref, out=tmp)
+        tmp, ref = self._tmp, self._ref
+        ref[...] = q_ref
+        np.subtract(q, ref, out=tmp)
         u = np.multiply(self._k_e, tmp)
-        np.subtract(qd, qd_ref, out=tmp)
+        ref[...] = qd_ref
+        np.subtract(qd, ref, out=tmp)
         tmp *= self._k_de
         u += tmp
         return u

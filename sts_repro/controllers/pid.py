@@ -79,17 +79,28 @@ class PID:
         self.kd = np.asarray(kd, dtype=float).reshape(3)
         self.torque_limits_nm = np.asarray(torque_limits_nm, dtype=float).reshape(3)
         self._clamp = anti_windup == "clamping"
-        # The loop works in radians; the unit conversion is folded into the gains.
-        self._kp = self._scale * self.kp
-        self._ki = self._scale * self.ki
-        self._kd = self._scale * self.kd
+        # The loop works in radians; the unit conversion is folded into the gains, and
+        # every constant is stored at the (2, 3) shape it meets: a numpy ufunc on arrays this
+        # small costs about twice as much when it broadcasts a (3,) gain or a Python scalar.
+        shape = (2, 3)
+
+        def full(x: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.broadcast_to(x, shape))
+
+        self._kp = full(self._scale * self.kp)
+        self._ki = full(self._scale * self.ki)
+        self._kd = full(self._scale * self.kd)
+        self._limits = full(self.torque_limits_nm)
+        self._dt = full(self.dt_s)
+        self._zero = np.zeros(shape)
         # Hot-path buffers, (2, 3) [side, joint]; the integral is in rad s.
-        self.integral = np.zeros((2, 3))
-        self._e = np.empty((2, 3))
-        self._ed = np.empty((2, 3))
-        self._tmp = np.empty((2, 3))
-        self._hold = np.empty((2, 3), dtype=bool)
-        self._sat = np.empty((2, 3), dtype=bool)
+        self.integral = np.zeros(shape)
+        self._ref = np.empty(shape)
+        self._ref_d = np.empty(shape)
+        self._e = np.empty(shape)
+        self._ed = np.empty(shape)
+        self._tmp = np.empty(shape)
+        self._hold = np.empty(shape, dtype=bool)
 
     @classmethod
     def from_config(cls, params: Mapping[str, Any], physics: Any) -> PID:
@@ -124,24 +135,26 @@ class PID:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the unsaturated ``(2, 3)`` PID torque in Nm and advance the integrator."""
-        e, ed, tmp = self._e, self._ed, self._tmp
-        np.subtract(q_ref, q, out=e)
-        np.subtract(qd_ref, qd, out=ed)
+        e, ed, tmp, ref, ref_d = self._e, self._ed, self._tmp, self._ref, self._ref_d
+        ref[...] = q_ref
+        ref_d[...] = qd_ref
+        np.subtract(ref, q, out=e)
+        np.subtract(ref_d, qd, out=ed)
         u = np.multiply(self._kp, e)
         np.multiply(self._ki, self.integral, out=tmp)
         u += tmp
         np.multiply(self._kd, ed, out=tmp)
         u += tmp
         if self._clamp:
-            # Hold the integral where |u| >= limit and e pushes u further out.
-            np.multiply(e, u, out=tmp)
-            np.greater(tmp, 0.0, out=self._hold)
-            np.abs(u, out=tmp)
-            np.greater_equal(tmp, self.torque_limits_nm, out=self._sat)
-            np.logical_and(self._hold, self._sat, out=self._hold)
-            np.multiply(e, self.dt_s, out=tmp)
-            np.copyto(tmp, 0.0, where=self._hold)
+            # Hold the integral where |u| >= limit and e pushes u further out, i.e. where
+            # sign(e) u >= limit (exact: sign(e) is -1, 0 or 1; e = 0 adds nothing anyway).
+            np.sign(e, out=tmp)
+            tmp *= u
+            np.greater_equal(tmp, self._limits, out=self._hold)
+            np.multiply(e, self._dt, out=tmp)
+            np.copyto(tmp, self._zero, where=self._hold)
             self.integral += tmp
         else:
-            self.integral += self.dt_s * e
+            np.multiply(e, self._dt, out=tmp)
+            self.integral += tmp
         return u

@@ -219,35 +219,53 @@ class RBFMFAC:
         self._gain_out = self._c / self.a  # Nm per rad/s^2
         # ||c x - c C||^2 / (2 sigma^2) with x, C in rad: fold the input unit into the width.
         self._neg_inv_2s2 = -0.5 * (self._cx / self.width) ** 2
-        self._decay = (1.0 - self.dt_s * self.eta)[:, None]  # (3, 1) over neurons
-        self._adapt = self.dt_s * self.lambda_a
-        self._neg_lim = -self.torque_limits_nm
 
-        self._w = self._w0 / self._c  # weights of F in rad/s^2
+        # Hot path: every constant is stored at the full shape it meets, because a numpy
+        # ufunc on these tiny arrays costs about twice as much when it broadcasts a (3,)
+        # gain or a Python scalar as when the shapes already match.
+        shape, neurons = (2, 3), (2, 3, N_NEURONS)
+        self._neg_width = np.full(neurons, self._neg_inv_2s2)
+        self._decay = np.ascontiguousarray(
+            np.broadcast_to((1.0 - self.dt_s * self.eta)[:, None], neurons)
+        )
+        self._adapt = np.ascontiguousarray(np.broadcast_to(self.dt_s * self.lambda_a, shape))
+        self._lim = np.ascontiguousarray(np.broadcast_to(self.torque_limits_nm, shape))
+        self._neg_lim = -self._lim
+        # RBF inputs x = [q, qd, q_d, qd_d] (rad), component-first, and the centres tiled
+        # over the sides: (4, 2, 3, 5).
+        self._x = np.empty((N_INPUTS, *shape))
+        self._xs = tuple(self._x[k] for k in range(N_INPUTS))
+        self._xv = self._x[..., None]
+        self._centres_t = np.ascontiguousarray(
+            np.broadcast_to(centres.transpose(2, 0, 1)[:, None], (N_INPUTS, *neurons))
+        )
+        self._d = np.empty((N_INPUTS, *neurons))
+        # Weights W and activations h side by side, so that one dot product over the
+        # neurons gives both F_hat = W^T h and ||h||^2 = h^T h.
+        self._wh_pair = np.empty((2, *neurons))
+        self._w = self._wh_pair[0]  # weights of F in rad/s^2
+        self._h = self._wh_pair[1]
+        self._wh = np.empty(neurons)
+        # The law's signals, stacked so that the torque is one dot product with a
+        # coefficient stack (see _apply_gain_scale):
+        #   z = [e1, de1, F_hat, ||h||^2, ||h||^2 e2, qdd_d]  (rad, rad/s, rad/s^2)
+        self._z = np.zeros((6, *shape))
+        self._e1, self._de1, self._f, self.h_sq, self._robust, self._qdd = self._z
+        self._fh = self._z[2:4]
+        self._coef = np.zeros((6, *shape))
+        self._e2 = np.zeros(shape)
+        self._tmp = np.empty(shape)
+        self._tmp_v = self._tmp[..., None]
+
+        np.divide(self._w0, self._c, out=self._w)
         self.gain_scale = np.ones((3, 3))
         self.k1 = self.k1_nominal.copy()
         self.k2 = self.k2_nominal.copy()
         self.k_r = self.k_r_nominal.copy()
+        self._k1 = np.empty(shape)
         self._k_e1 = np.empty(3)
         self._k_de1 = np.empty(3)
         self._apply_gain_scale()
-
-        # Last tick's signals in rad (see the e1/e2/f_hat properties) and ||h||^2.
-        self._e1 = np.zeros((2, 3))
-        self._de1 = np.zeros((2, 3))
-        self._e2 = np.zeros((2, 3))
-        self._f = np.zeros((2, 3))
-        self.h_sq = np.zeros((2, 3))
-        self._tmp = np.empty((2, 3))
-        self._tmp_v = self._tmp[:, :, None]
-        # RBF inputs stored component-first so each copy writes a contiguous block.
-        self._x = np.empty((N_INPUTS, 2, 3))
-        self._xs = tuple(self._x[k] for k in range(N_INPUTS))
-        self._xv = self._x[:, :, :, None]
-        self._centres_t = np.ascontiguousarray(centres.transpose(2, 0, 1)[:, None])  # rad
-        self._d = np.empty((N_INPUTS, 2, 3, N_NEURONS))
-        self._h = np.empty((2, 3, N_NEURONS))
-        self._wh = np.empty((2, 3, N_NEURONS))
 
     # -- last tick's signals, in error_unit -------------------------------------------
     @property
@@ -335,10 +353,10 @@ class RBFMFAC:
         if s.shape != (3, 3):
             raise ValueError(f"gain scale must be shaped (3 joints, 3 gains), got {s.shape}")
         lo, hi = GAIN_SCALE_RANGE
-        if not np.all(np.isfinite(s)) or s.min() < lo - 1e-9 or s.max() > hi + 1e-9:
-            raise ValueError(
-                f"gain scale must lie in [{lo}, {hi}], got {s.min():.6g}..{s.max():.6g}"
-            )
+        # Called every agent step: the reductions propagate NaN, which fails both tests.
+        s_min, s_max = np.minimum.reduce(s, axis=None), np.maximum.reduce(s, axis=None)
+        if not (s_min >= lo - 1e-9 and s_max <= hi + 1e-9):
+            raise ValueError(f"gain scale must lie in [{lo}, {hi}], got {s_min:.6g}..{s_max:.6g}")
         self.gain_scale[...] = s
         self._apply_gain_scale()
 
@@ -353,6 +371,16 @@ class RBFMFAC:
             np.subtract(self.k2, self.k1, out=self._k_de1)
         else:
             np.add(self.k2, self.k1, out=self._k_de1)
+        self._k1[...] = self.k1
+        # tau = (c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2]
+        #     = coef . z  with z = [e1, de1, F_hat, ||h||^2, ||h||^2 e2, qdd_d].
+        g, coef = self._gain_out, self._coef
+        np.multiply(self._k_e1, -g, out=coef[0])
+        np.multiply(self._k_de1, -g, out=coef[1])
+        coef[2] = -g
+        coef[3] = 0.0
+        np.multiply(self.k_r, -g, out=coef[4])
+        coef[5] = g
 
     # -- Controller protocol -----------------------------------------------------------
     def reset(self) -> None:
@@ -360,8 +388,8 @@ class RBFMFAC:
         np.divide(self._w0, self._c, out=self._w)
         self.gain_scale.fill(1.0)
         self._apply_gain_scale()
-        for arr in (self._e1, self._de1, self._e2, self._f, self.h_sq):
-            arr.fill(0.0)
+        self._z.fill(0.0)
+        self._e2.fill(0.0)
 
     def torque(
         self,
@@ -373,44 +401,35 @@ class RBFMFAC:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the saturated ``(2, 3)`` torque in Nm and advance the weights one tick."""
-        e1, de1, e2, tmp = self._e1, self._de1, self._e2, self._tmp
-        np.subtract(q, q_ref, out=e1)
-        np.subtract(qd, qd_ref, out=de1)
-        np.multiply(self.k1, e1, out=e2)
+        x0, x1, x2, x3 = self._xs
+        x0[...] = q
+        x1[...] = qd
+        x2[...] = q_ref
+        x3[...] = qd_ref
+        self._qdd[...] = qdd_ref
+        e1, de1, e2 = self._e1, self._de1, self._e2
+        np.subtract(x0, x2, out=e1)
+        np.subtract(x1, x3, out=de1)
+        np.multiply(self._k1, e1, out=e2)
         e2 += de1  # e2 = qd - beta = de1 + k1 e1
 
-        # RBF activations h (2, 3, 5) of x = [q, qd, q_d, qd_d] (rbf_input_unit via the width).
-        x0, x1, x2, x3 = self._xs
-        np.copyto(x0, q)
-        np.copyto(x1, qd)
-        np.copyto(x2, q_ref)
-        np.copyto(x3, qd_ref)
-        d, h, wh = self._d, self._h, self._wh
+        # RBF activations h (2, 3, 5) of x (rbf_input_unit via the width).
+        d, h = self._d, self._h
         np.subtract(self._xv, self._centres_t, out=d)
-        np.square(d, out=d)
-        np.add.reduce(d, axis=0, out=h)
-        h *= self._neg_inv_2s2
+        np.vecdot(d, d, axis=0, out=h)
+        h *= self._neg_width
         np.exp(h, out=h)
-        np.multiply(self._w, h, out=wh)
-        np.add.reduce(wh, axis=2, out=self._f)
-        np.square(h, out=wh)
-        np.add.reduce(wh, axis=2, out=self.h_sq)
+        # [F_hat, ||h||^2] = [W, h] . h over the neurons; then the robust term's signal.
+        np.vecdot(self._wh_pair, h, out=self._fh)
+        np.multiply(self.h_sq, e2, out=self._robust)
 
-        # tau = (c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2]
-        u = np.subtract(qdd_ref, self._f)
-        np.multiply(self._k_e1, e1, out=tmp)
-        u -= tmp
-        np.multiply(self._k_de1, de1, out=tmp)
-        u -= tmp
-        np.multiply(self.k_r, self.h_sq, out=tmp)
-        tmp *= e2
-        u -= tmp
-        u *= self._gain_out
-        np.minimum(u, self.torque_limits_nm, out=u)
+        # tau = sat((c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2])
+        u = np.vecdot(self._coef, self._z, axis=0)
+        np.minimum(u, self._lim, out=u)
         np.maximum(u, self._neg_lim, out=u)
 
         # W <- W + dt (lambda_A e2 h - eta W)
-        w = self._w
+        w, wh, tmp = self._w, self._wh, self._tmp
         w *= self._decay
         np.multiply(e2, self._adapt, out=tmp)
         np.multiply(h, self._tmp_v, out=wh)

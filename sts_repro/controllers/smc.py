@@ -78,10 +78,24 @@ class SMC:
         self.phi = np.asarray(phi, dtype=float).reshape(3)
         # s/Phi = (c/Phi)(de + lambda e): fold the unit into one factor.
         self._inv_layer = error_unit_scale(error_unit) / self.phi
-        self._e = np.empty((2, 3))
-        self._ed = np.empty((2, 3))
-        self._s = np.empty((2, 3))
-        self._acc = np.empty((2, 3))
+        # Hot path: constants at the (2, 3) shape they meet (a ufunc on arrays this small
+        # costs about twice as much when it broadcasts a (3,) operand or a Python scalar).
+        shape = (2, 3)
+
+        def full(x: Any) -> np.ndarray:
+            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), shape))
+
+        self._lam = full(self.lam)
+        self._k = full(self.k)
+        self._inv_layer_full = full(self._inv_layer)
+        self._one, self._minus_one = full(1.0), full(-1.0)
+        # The plant's own product [a_s, 1] [M^T; b] when it offers one (the same model).
+        self._model_torque = getattr(physics, "closed_loop_torque", None)
+        self._ref = np.empty(shape)
+        self._e = np.empty(shape)
+        self._ed = np.empty(shape)
+        self._s = np.empty(shape)
+        self._acc = np.empty(shape)
 
     @classmethod
     def from_config(cls, params: Mapping[str, Any], physics: Any) -> SMC:
@@ -116,21 +130,27 @@ class SMC:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the ``(2, 3)`` SMC torque in Nm."""
-        e, ed, s, acc = self._e, self._ed, self._s, self._acc
-        np.subtract(q, q_ref, out=e)
-        np.subtract(qd, qd_ref, out=ed)
+        e, ed, s, acc, ref = self._e, self._ed, self._s, self._acc, self._ref
+        ref[...] = q_ref
+        np.subtract(q, ref, out=e)
+        ref[...] = qd_ref
+        np.subtract(qd, ref, out=ed)
         # s/Phi, then saturate to [-1, 1].
-        np.multiply(self.lam, e, out=s)
+        np.multiply(self._lam, e, out=s)
         s += ed
-        s *= self._inv_layer
-        np.minimum(s, 1.0, out=s)
-        np.maximum(s, -1.0, out=s)
+        s *= self._inv_layer_full
+        np.minimum(s, self._one, out=s)
+        np.maximum(s, self._minus_one, out=s)
         # Equivalent control per side: (qdd_ref - lambda de) @ M^T + b.
-        m, b = self.physics.closed_loop_dynamics()
-        np.multiply(self.lam, ed, out=acc)
-        np.subtract(qdd_ref, acc, out=acc)
-        u = acc @ np.asarray(m).T
-        u += b
-        s *= self.k
+        np.multiply(self._lam, ed, out=acc)
+        ref[...] = qdd_ref
+        np.subtract(ref, acc, out=acc)
+        if self._model_torque is not None:
+            u = self._model_torque(acc)
+        else:
+            m, b = self.physics.closed_loop_dynamics()
+            u = np.dot(acc, np.asarray(m).T)
+            u += b
+        s *= self._k
         u -= s
         return u
