@@ -443,8 +443,10 @@ class StepLog:
 class _TransitionSlot:
     """One transition as a TensorDict whose tensors share memory with numpy arrays.
 
-    Writing the arrays and calling ``buffer.add(slot.td)`` copies one transition into
-    the buffer's storage without building a TensorDict per step.
+    Writing the arrays and calling :meth:`write` copies one transition into the buffer's
+    storage at the round-robin position ``n % capacity`` (``n`` transitions written so
+    far) without building a TensorDict per step; ``buffer.add`` would also run the
+    writer's bookkeeping and add an ``index`` entry, about twice the copy itself.
     """
 
     def __init__(self, n_agents: int, obs_dim: int, action_dim: int) -> None:
@@ -465,6 +467,10 @@ class _TransitionSlot:
             },
             batch_size=[],
         )
+
+    def write(self, buffer: TensorDictReplayBuffer, n_written: int) -> None:
+        storage = buffer.storage
+        storage.set(n_written % storage.max_size, self.td)
 
 
 class _Actor:
@@ -644,7 +650,7 @@ def run(cfg: Mapping[str, Any]) -> dict[str, Any]:
             np.copyto(slot.next_obs, next_obs)
             slot.reward[:, 0] = reward
             slot.done[:] = terminated
-            buffer.add(slot.td)
+            slot.write(buffer, step_log.n)  # one transition per agent step so far
             t3 = clock()
             k = step_log.n
             step_log.reward[k] = reward
