@@ -87,20 +87,28 @@ class PID:
         def full(x: np.ndarray) -> np.ndarray:
             return np.ascontiguousarray(np.broadcast_to(x, shape))
 
-        self._kp = full(self._scale * self.kp)
-        self._ki = full(self._scale * self.ki)
-        self._kd = full(self._scale * self.kd)
+        # The integrator sums the error (rad) and dt rides in the gain: K_i int e dt is
+        # (K_i dt) sum e. The law's signals are stacked z = [e, sum e, de] so that the torque
+        # is one dot product with the gain stack [K_p, K_i dt, K_d].
+        self._gains = np.stack(
+            [
+                full(self._scale * self.kp),
+                full(self._scale * self.ki * self.dt_s),
+                full(self._scale * self.kd),
+            ]
+        )
         self._limits = full(self.torque_limits_nm)
-        self._dt = full(self.dt_s)
-        self._zero = np.zeros(shape)
-        # Hot-path buffers, (2, 3) [side, joint]; the integral is in rad s.
-        self.integral = np.zeros(shape)
+        self._z = np.zeros((3, *shape))
+        self._e, self._error_sum, self._ed = self._z
         self._ref = np.empty(shape)
         self._ref_d = np.empty(shape)
-        self._e = np.empty(shape)
-        self._ed = np.empty(shape)
         self._tmp = np.empty(shape)
-        self._hold = np.empty(shape, dtype=bool)
+        self._keep = np.empty(shape, dtype=bool)
+
+    @property
+    def integral(self) -> np.ndarray:
+        """(2, 3) integral of the error, rad s."""
+        return self._error_sum * self.dt_s
 
     @classmethod
     def from_config(cls, params: Mapping[str, Any], physics: Any) -> PID:
@@ -123,7 +131,7 @@ class PID:
 
     def reset(self) -> None:
         """Zero the integrator."""
-        self.integral.fill(0.0)
+        self._error_sum.fill(0.0)
 
     def torque(
         self,
@@ -140,21 +148,15 @@ class PID:
         ref_d[...] = qd_ref
         np.subtract(ref, q, out=e)
         np.subtract(ref_d, qd, out=ed)
-        u = np.multiply(self._kp, e)
-        np.multiply(self._ki, self.integral, out=tmp)
-        u += tmp
-        np.multiply(self._kd, ed, out=tmp)
-        u += tmp
+        # u = K_p e + (K_i dt) sum e + K_d de
+        u = np.vecdot(self._gains, self._z, axis=0)
         if self._clamp:
-            # Hold the integral where |u| >= limit and e pushes u further out, i.e. where
-            # sign(e) u >= limit (exact: sign(e) is -1, 0 or 1; e = 0 adds nothing anyway).
+            # Integrate only where not (|u| >= limit and e pushing u further out), i.e. where
+            # sign(e) u < limit (exact: sign(e) is -1, 0 or 1; e = 0 adds nothing anyway).
             np.sign(e, out=tmp)
             tmp *= u
-            np.greater_equal(tmp, self._limits, out=self._hold)
-            np.multiply(e, self._dt, out=tmp)
-            np.copyto(tmp, self._zero, where=self._hold)
-            self.integral += tmp
+            np.less(tmp, self._limits, out=self._keep)
+            np.add(self._error_sum, e, out=self._error_sum, where=self._keep)
         else:
-            np.multiply(e, self._dt, out=tmp)
-            self.integral += tmp
+            self._error_sum += e
         return u

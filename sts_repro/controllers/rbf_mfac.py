@@ -248,10 +248,10 @@ class RBFMFAC:
         self._wh = np.empty(neurons)
         # The law's signals, stacked so that the torque is one dot product with a
         # coefficient stack (see _apply_gain_scale):
-        #   z = [e1, de1, F_hat, ||h||^2, ||h||^2 e2, qdd_d]  (rad, rad/s, rad/s^2)
+        #   z = [e1, de1, ||h||^2 e2, F_hat, ||h||^2, qdd_d]  (rad, rad/s, rad/s^2)
         self._z = np.zeros((6, *shape))
-        self._e1, self._de1, self._f, self.h_sq, self._robust, self._qdd = self._z
-        self._fh = self._z[2:4]
+        self._e1, self._de1, self._robust, self._f, self.h_sq, self._qdd = self._z
+        self._fh = self._z[3:5]
         self._coef = np.zeros((6, *shape))
         self._e2 = np.zeros(shape)
         self._tmp = np.empty(shape)
@@ -259,12 +259,22 @@ class RBFMFAC:
 
         np.divide(self._w0, self._c, out=self._w)
         self.gain_scale = np.ones((3, 3))
-        self.k1 = self.k1_nominal.copy()
-        self.k2 = self.k2_nominal.copy()
-        self.k_r = self.k_r_nominal.copy()
+        # Gains as rows [k1; k2; K_r] (3 gains x 3 joints), scaled together; k1, k2, k_r
+        # are views of those rows.
+        self._k_nominal = np.stack([self.k1_nominal, self.k2_nominal, self.k_r_nominal])
+        self._k = self._k_nominal.copy()
+        self.k1, self.k2, self.k_r = self._k
         self._k1 = np.empty(shape)
-        self._k_e1 = np.empty(3)
-        self._k_de1 = np.empty(3)
+        # Per joint type [1 + k1 k2; k2 +/- k1; K_r], and -c/a to scale them into coef.
+        self._k_law = np.empty((3, 3))
+        self._k_e1, self._k_de1, self._k_law_r = self._k_law
+        self._k_law_v = self._k_law[:, None, :]
+        self._ones = np.ones(3)
+        self._neg_gain_out = -self._gain_out
+        self._coef[3] = -self._gain_out
+        self._coef[5] = self._gain_out
+        self._coef_gains = self._coef[:3]
+        self._scale_t = self.gain_scale.T
         self._apply_gain_scale()
 
     # -- last tick's signals, in error_unit -------------------------------------------
@@ -353,34 +363,30 @@ class RBFMFAC:
         if s.shape != (3, 3):
             raise ValueError(f"gain scale must be shaped (3 joints, 3 gains), got {s.shape}")
         lo, hi = GAIN_SCALE_RANGE
-        # Called every agent step: the reductions propagate NaN, which fails both tests.
-        s_min, s_max = np.minimum.reduce(s, axis=None), np.maximum.reduce(s, axis=None)
-        if not (s_min >= lo - 1e-9 and s_max <= hi + 1e-9):
-            raise ValueError(f"gain scale must lie in [{lo}, {hi}], got {s_min:.6g}..{s_max:.6g}")
+        # Called every agent step; NaN fails the comparison too.
+        if not all(lo - 1e-9 <= x <= hi + 1e-9 for x in s.ravel().tolist()):
+            raise ValueError(
+                f"gain scale must lie in [{lo}, {hi}], got {s.min():.6g}..{s.max():.6g}"
+            )
         self.gain_scale[...] = s
         self._apply_gain_scale()
 
     def _apply_gain_scale(self) -> None:
-        np.multiply(self.k1_nominal, self.gain_scale[:, 0], out=self.k1)
-        np.multiply(self.k2_nominal, self.gain_scale[:, 1], out=self.k2)
-        np.multiply(self.k_r_nominal, self.gain_scale[:, 2], out=self.k_r)
+        k1, k2, k_e1, k_de1 = self.k1, self.k2, self._k_e1, self._k_de1
+        np.multiply(self._k_nominal, self._scale_t, out=self._k)  # rows k1, k2, K_r
         # With e2 = de1 + k1 e1: -(+)k1 de1 - e1 - k2 e2 = -(1 + k1 k2) e1 - (k2 +(-) k1) de1.
-        np.multiply(self.k1, self.k2, out=self._k_e1)
-        self._k_e1 += 1.0
+        np.multiply(k1, k2, out=k_e1)
+        k_e1 += self._ones
         if self.printed_sign:
-            np.subtract(self.k2, self.k1, out=self._k_de1)
+            np.subtract(k2, k1, out=k_de1)
         else:
-            np.add(self.k2, self.k1, out=self._k_de1)
-        self._k1[...] = self.k1
+            np.add(k2, k1, out=k_de1)
+        self._k_law_r[...] = self.k_r
+        self._k1[...] = k1
         # tau = (c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2]
-        #     = coef . z  with z = [e1, de1, F_hat, ||h||^2, ||h||^2 e2, qdd_d].
-        g, coef = self._gain_out, self._coef
-        np.multiply(self._k_e1, -g, out=coef[0])
-        np.multiply(self._k_de1, -g, out=coef[1])
-        coef[2] = -g
-        coef[3] = 0.0
-        np.multiply(self.k_r, -g, out=coef[4])
-        coef[5] = g
+        #     = coef . z  with z = [e1, de1, ||h||^2 e2, F_hat, ||h||^2, qdd_d]; the rows of
+        # coef that depend on the gains are the first three (the rest is set once).
+        np.multiply(self._k_law_v, self._neg_gain_out, out=self._coef_gains)
 
     # -- Controller protocol -----------------------------------------------------------
     def reset(self) -> None:

@@ -92,8 +92,12 @@ class SMC:
         # The plant's own product [a_s, 1] [M^T; b] when it offers one (the same model).
         self._model_torque = getattr(physics, "closed_loop_torque", None)
         self._ref = np.empty(shape)
-        self._e = np.empty(shape)
-        self._ed = np.empty(shape)
+        # [e, de] stacked so that lambda e and lambda de take one product.
+        self._errors = np.empty((2, *shape))
+        self._e, self._ed = self._errors
+        self._lam_errors = np.empty((2, *shape))
+        self._lam_e, self._lam_ed = self._lam_errors
+        self._lam2 = np.stack([self._lam, self._lam])
         self._s = np.empty(shape)
         self._acc = np.empty(shape)
 
@@ -135,16 +139,15 @@ class SMC:
         np.subtract(q, ref, out=e)
         ref[...] = qd_ref
         np.subtract(qd, ref, out=ed)
+        np.multiply(self._lam2, self._errors, out=self._lam_errors)  # lambda e, lambda de
         # s/Phi, then saturate to [-1, 1].
-        np.multiply(self._lam, e, out=s)
-        s += ed
+        np.add(self._lam_e, ed, out=s)
         s *= self._inv_layer_full
         np.minimum(s, self._one, out=s)
         np.maximum(s, self._minus_one, out=s)
         # Equivalent control per side: (qdd_ref - lambda de) @ M^T + b.
-        np.multiply(self._lam, ed, out=acc)
         ref[...] = qdd_ref
-        np.subtract(ref, acc, out=acc)
+        np.subtract(ref, self._lam_ed, out=acc)
         if self._model_torque is not None:
             u = self._model_torque(acc)
         else:
