@@ -1,0 +1,40 @@
+# Primary config of the benchmark: `make bench` (= `python -m pipelines.bench`).
+# Writes ${paths.bench_dir}/bench.json and BENCH.md (and prints BENCH.md). Not a test:
+# the figures are this machine's, under whatever load it carries (see sts_repro/bench.py).
+#   make bench ARGS="bench.repeats=9 bench.td3=false"
+#   make bench ARGS="bench.only=[pid,proposed]"
+defaults:
+  - _self_
+  - plant: default
+  - paths: default
+  - controller@controllers.pid: pid
+  - controller@controllers.lqr: lqr
+  - controller@controllers.smc: smc
+  - controller@controllers.mfac: mfac
+  - controller@controllers.proposed: proposed
+
+evaluation:
+  reference_path: ${paths.reference_dir}/reference.npz   # run `make reference` first
+  duration_s: null          # the whole reference: one 10 s episode
+  error_bound_deg: 30.0
+  control_timestep_s: 0.02  # the agent step (TD3 acts at 50 Hz)
+
+bench:
+  only: null                # e.g. [pid, proposed]: a subset of `controllers`
+  repeats: 5                # interleaved repetitions; the median is reported
+  raw_steps: 10000          # raw mj_step steps per figure ...
+  chunk_steps: 1000         # ... restarting from the held posture every chunk
+  settle_s: 1.0             # PD settling of the held posture before its torques are frozen
+  tick_calls: 5000          # controller calls per per-tick cost figure
+  scheduler_calls: 2000     # TD3 actor calls per figure
+  policy_seed: 0            # artifacts/training/seed_<k>/policy.pt if it exists, else an untrained actor
+  td3: true                 # TD3 env frames/s and gradient updates/s
+  td3_updates: 300          # updates per variant and thread count
+  td3_threads: [1, 2]
+  env_episodes: 1
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: ${paths.artifacts_dir}/hydra/bench

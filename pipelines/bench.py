@@ -1,0 +1,28 @@
+"""`make bench`: closed loop vs raw MuJoCo, per-tick controller cost, TD3 throughput and
+stage wall times, written to ``artifacts/bench/bench.json`` and ``BENCH.md``.
+
+The TD3 settings (network, env observation scales) come from the train stage's config,
+composed here with the same plant and paths overrides.
+"""
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from pipelines._stage import run_stage
+from sts_repro.bench import run
+
+_SHARED = ("plant", "paths")
+
+
+@hydra.main(config_path="../conf", config_name="bench", version_base=None)
+def main(cfg: DictConfig) -> None:
+    overrides = [
+        o for o in HydraConfig.get().overrides.task if o.lstrip("+~").split(".")[0] in _SHARED
+    ]
+    train_cfg = hydra.compose(config_name="train", overrides=overrides)
+    run_stage("bench", lambda c: run(c, train_cfg), cfg, cfg.paths.bench_dir)
+
+
+if __name__ == "__main__":
+    main()
