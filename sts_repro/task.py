@@ -226,16 +226,22 @@ class Disturbance:
             )
         for side in self.sides:
             if side not in SIDES:
-                raise ValueError(f"disturbance.sides: unknown side {side!r}")
-        if self.duration_s <= 0 or self.start_s < 0:
-            raise ValueError("disturbance: start_s must be >= 0 and duration_s > 0")
+                raise ValueError(
+                    f"disturbance.sides: unknown side {side!r}; expected {', '.join(SIDES)}"
+                )
+        if not self.start_s >= 0:
+            raise ValueError(f"disturbance.start_s={self.start_s} must be >= 0")
+        if not self.duration_s > 0:
+            raise ValueError(f"disturbance.duration_s={self.duration_s} must be > 0")
+        if not np.isfinite(self.magnitude_nm):
+            raise ValueError(f"disturbance.magnitude_nm={self.magnitude_nm} must be finite")
 
     def check_within(self, duration_s: float) -> None:
         """Refuse a window that does not lie inside an episode of ``duration_s``."""
         if self.start_s + self.duration_s > duration_s + 1e-9:
             raise ValueError(
-                f"disturbance window [{self.start_s}, {self.start_s + self.duration_s}] s lies "
-                f"outside the {duration_s} s episode"
+                f"disturbance window [{self.start_s}, {self.start_s + self.duration_s}] s "
+                f"(disturbance.start_s + duration_s) lies outside the {duration_s} s episode"
             )
 
 
@@ -528,8 +534,8 @@ def make_environment(
     ticks = control_timestep_s / physics.timestep()
     if abs(ticks - round(ticks)) > 1e-6 or round(ticks) < 1:
         raise PlantConfigError(
-            f"the physics timestep {physics.timestep()} s does not divide the agent step "
-            f"{control_timestep_s} s"
+            f"the physics timestep {physics.timestep()} s (plant.physics.timestep_s) does not "
+            f"divide the agent step {control_timestep_s} s (control_timestep_s)"
         )
     return control.Environment(
         physics,
