@@ -378,3 +378,65 @@ def test_corrupt_policy_file_through_the_entry_point(artifacts, tmp_path, policy
         "logging.enabled=false",
         needles=("error: evaluate: ", "seed_0/policy.pt: not a weights-only loadable state dict"),
     )
+
+
+# -- files and config values are data, never code ------------------------------------------
+
+
+def _calls(tree):
+    import ast
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+            owner = ""
+            if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name):
+                owner = func.value.id
+            yield node, owner, name
+
+
+def test_no_code_is_loaded_or_evaluated_from_files_or_config():
+    """A static scan of the library and entry points: ``torch.load`` only with
+    ``weights_only=True``, ``np.load`` never with ``allow_pickle=True``, no ``eval``/``exec``,
+    no ``pickle``/``yaml.load``/Hydra ``instantiate``, and the one ``import_module`` on a
+    config value sits behind the controller allowlist."""
+    import ast
+
+    sources = sorted((ROOT / "sts_repro").rglob("*.py")) + sorted((ROOT / "pipelines").glob("*.py"))
+    torch_loads = 0
+    for path in sources:
+        tree = ast.parse(path.read_text(), filename=str(path))
+        where = str(path.relative_to(ROOT))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                assert not {"pickle", "dill", "cloudpickle", "marshal"} & set(names), where
+        for node, owner, name in _calls(tree):
+            keywords = {k.arg: k.value for k in node.keywords}
+            assert name not in ("eval", "exec") or owner, f"{where}:{node.lineno} {name}()"
+            assert name not in ("instantiate", "unsafe_load"), f"{where}:{node.lineno}"
+            if owner == "yaml":
+                assert name in ("safe_load", "safe_dump", "dump"), f"{where}:{node.lineno}"
+            if owner == "torch" and name == "load":
+                torch_loads += 1
+                weights_only = keywords.get("weights_only")
+                assert isinstance(weights_only, ast.Constant) and weights_only.value is True, (
+                    f"{where}:{node.lineno}: torch.load without weights_only=True"
+                )
+            if owner == "np" and name == "load":
+                pickle = keywords.get("allow_pickle")
+                assert pickle is None or (
+                    isinstance(pickle, ast.Constant) and pickle.value is False
+                ), f"{where}:{node.lineno}: np.load with allow_pickle"
+            if name == "import_module" and where == "sts_repro/controllers/__init__.py":
+                # build_controller imports only a target it found in CONTROLLER_TARGETS.
+                function = next(
+                    f
+                    for f in ast.walk(tree)
+                    if isinstance(f, ast.FunctionDef)
+                    and f.lineno <= node.lineno <= (f.end_lineno or 0)
+                )
+                assert function.name == "build_controller"
+                assert "CONTROLLER_TARGETS" in ast.unparse(function)
+    assert torch_loads >= 2  # the policy loader and the training checkpoint
