@@ -366,6 +366,7 @@ class ClosedLoop:
         qpos, qvel, force, ctrl, applied, bad_qacc = self._views
         bad_qacc_count = self._bad_qacc_count
         step1, step2, max_reduce = mujoco.mj_step1, mujoco.mj_step2, np.maximum.reduce
+        check_every = DIVERGENCE_CHECK_TICKS
         record = self.record
         if record:
             log_qpos, log_qvel, log_torque = self._qpos, self._qvel, self._torque
@@ -389,7 +390,7 @@ class ClosedLoop:
             else:
                 q[...] = qpos[qpos_index]
                 qd[...] = qvel[dof_index]
-            if k % DIVERGENCE_CHECK_TICKS == 0 and not (
+            if k % check_every == 0 and not (
                 max_reduce(np.abs(q - ref_q[k]), axis=None) <= bound
                 and bad_qacc.number == bad_qacc_count
             ):

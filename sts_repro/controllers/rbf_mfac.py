@@ -235,6 +235,7 @@ class RBFMFAC:
         # over the sides: (4, 2, 3, 5).
         self._x = np.empty((N_INPUTS, *shape))
         self._xs = tuple(self._x[k] for k in range(N_INPUTS))
+        self._x_state, self._x_ref = self._x[:2], self._x[2:]  # [q, qd], [q_d, qd_d]
         self._xv = self._x[..., None]
         self._centres_t = np.ascontiguousarray(
             np.broadcast_to(centres.transpose(2, 0, 1)[:, None], (N_INPUTS, *neurons))
@@ -252,6 +253,7 @@ class RBFMFAC:
         self._z = np.zeros((6, *shape))
         self._e1, self._de1, self._robust, self._f, self.h_sq, self._qdd = self._z
         self._fh = self._z[3:5]
+        self._errors = self._z[:2]
         self._coef = np.zeros((6, *shape))
         self._e2 = np.zeros(shape)
         self._tmp = np.empty(shape)
@@ -362,9 +364,12 @@ class RBFMFAC:
         s = np.asarray(scale, dtype=float)
         if s.shape != (3, 3):
             raise ValueError(f"gain scale must be shaped (3 joints, 3 gains), got {s.shape}")
+        values = s.ravel().tolist()
+        if values == self._scale_values:  # called every agent step, often unchanged
+            return
         lo, hi = GAIN_SCALE_RANGE
-        # Called every agent step; NaN fails the comparison too.
-        if not all(lo - 1e-9 <= x <= hi + 1e-9 for x in s.ravel().tolist()):
+        # NaN fails the comparison too.
+        if not all(lo - 1e-9 <= x <= hi + 1e-9 for x in values):
             raise ValueError(
                 f"gain scale must lie in [{lo}, {hi}], got {s.min():.6g}..{s.max():.6g}"
             )
@@ -372,6 +377,7 @@ class RBFMFAC:
         self._apply_gain_scale()
 
     def _apply_gain_scale(self) -> None:
+        self._scale_values = self.gain_scale.ravel().tolist()
         k1, k2, k_e1, k_de1 = self.k1, self.k2, self._k_e1, self._k_de1
         np.multiply(self._k_nominal, self._scale_t, out=self._k)  # rows k1, k2, K_r
         # With e2 = de1 + k1 e1: -(+)k1 de1 - e1 - k2 e2 = -(1 + k1 k2) e1 - (k2 +(-) k1) de1.
@@ -414,8 +420,7 @@ class RBFMFAC:
         x3[...] = qd_ref
         self._qdd[...] = qdd_ref
         e1, de1, e2 = self._e1, self._de1, self._e2
-        np.subtract(x0, x2, out=e1)
-        np.subtract(x1, x3, out=de1)
+        np.subtract(self._x_state, self._x_ref, out=self._errors)  # [e1, de1]
         np.multiply(self._k1, e1, out=e2)
         e2 += de1  # e2 = qd - beta = de1 + k1 e1
 
