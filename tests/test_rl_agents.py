@@ -28,6 +28,16 @@ from sts_repro.rl.training import make_replay_buffer, random_transitions
 
 from .conftest import CONF_DIR
 
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 N, OBS, ACT = 3, 6, 3
 
 
@@ -266,3 +276,17 @@ def test_bench_update_reports_torchrl_beside_plain(td3_cfg):
     assert variants == {"torchrl/agent_group_mlp", "torchrl/multiagent_mlp", "plain"}
     assert all(r["ms_per_update"] > 0 and r["threads"] == 1 for r in result["results"])
     assert torch.get_num_threads() >= 1
+
+
+def test_array_actor_of_the_training_loop_is_the_torchrl_policy(td3_cfg):
+    from sts_repro.rl.training import _Actor
+
+    torch.manual_seed(0)
+    agents = build_td3(td3_cfg, N, OBS, ACT)
+    obs = torch.randn(N, OBS)
+    torch.manual_seed(3)
+    with set_exploration_type(ExplorationType.RANDOM), torch.no_grad():
+        expected = agents.policy(TensorDict({OBSERVATION_KEY: obs.clone()}, [])).get(ACTION_KEY)
+    torch.manual_seed(3)
+    got = _Actor(agents, N, OBS)(obs.numpy())
+    np.testing.assert_array_equal(got, expected.numpy())

@@ -20,6 +20,16 @@ from sts_repro.rl.env import (
 
 from .conftest import CONF_DIR
 
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 DURATION_S = 0.4  # 20 agent steps
 
 

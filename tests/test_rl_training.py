@@ -25,6 +25,15 @@ from sts_repro.rl.training import TrainingError, run
 from .conftest import CONF_DIR
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
 @pytest.fixture(scope="module")
 def reference_path(tmp_path_factory):
     from sts_repro.reference.stage import run as reference_run

@@ -299,21 +299,27 @@ class DecayingGaussianNoise(AdditiveGaussianModule):
         # stays float32 (a 0-dim tensor does not promote it).
         self.register_buffer("sigma", self.sigma.double())
 
-    def _add_noise(self, action: torch.Tensor) -> torch.Tensor:
-        # The parent's law, a + sigma N(0, I) projected onto the action box; the box is
-        # [-1, 1]^3, so the projection is a clamp (the generic spec projection first tests
-        # membership, which costs more than the actor itself at batch size 1).
+    def add_noise(self, action: torch.Tensor) -> torch.Tensor:
+        """:math:`\\mathrm{clip}(a + \\sigma \\epsilon, -1, 1)` on a bare action tensor."""
+        # The parent's law; the action box is [-1, 1]^3, so its projection is a clamp (the
+        # generic spec projection first tests membership, which costs more than the actor
+        # itself at batch size 1).
         noisy = action + self.sigma * torch.randn_like(action)
         return noisy.clamp_(self._low, self._high)
+
+    def _add_noise(self, action: torch.Tensor) -> torch.Tensor:
+        return self.add_noise(action)
 
     def step(self, frames: int = 1) -> None:
         """Apply ``n = frames`` agent steps of decay.
 
         :math:`\\sigma \\leftarrow \\max(\\sigma_{\\min}, \\sigma (1-d)^{n})`
         """
-        self.sigma.data.copy_(
-            torch.maximum(self.sigma_end, self.sigma * (1.0 - self.decay_rate) ** int(frames))
+        # Python floats are IEEE doubles like the buffer: same values, no tensor op per step.
+        sigma = max(
+            float(self.sigma_end), float(self.sigma) * (1.0 - self.decay_rate) ** int(frames)
         )
+        self.sigma.fill_(sigma)
 
 
 def _get(cfg: Mapping[str, Any], dotted: str) -> Any:
@@ -409,6 +415,30 @@ class TD3Agents:
         self.n_updates = int(state["n_updates"])
 
 
+class FusedSoftUpdate(SoftUpdate):
+    """TorchRL's :class:`SoftUpdate` with its step as one ``foreach`` lerp.
+
+    Same rule, :math:`\\varphi' \\leftarrow \\varphi' + \\tau (\\varphi - \\varphi')` for
+    every target tensor; the parent walks its source and target TensorDicts on each call,
+    which costs several times the arithmetic for these few small tensors. The pairs are
+    collected once (parameters are updated in place by the optimizers and by
+    ``load_state_dict``, so the views stay valid).
+    """
+
+    def __init__(self, loss_module: TD3Loss, *, tau: float) -> None:
+        super().__init__(loss_module, tau=tau)
+        self._src: list[torch.Tensor] = []
+        self._tgt: list[torch.Tensor] = []
+        for key in self._sources.keys(True, True):
+            k = key if isinstance(key, tuple) else (key,)
+            self._src.append(self._sources.get(k).data)
+            self._tgt.append(self._targets.get(("target_" + k[0], *k[1:])).data)
+
+    @torch.no_grad()
+    def step(self) -> None:
+        torch._foreach_lerp_(self._tgt, self._src, 1.0 - self.eps)
+
+
 def make_td3_loss(
     actor: TensorDictModule,
     critic: TensorDictModule,
@@ -488,7 +518,7 @@ def build_td3(cfg: Mapping[str, Any], n_agents: int, obs_dim: int, action_dim: i
         loss_function=str(_get(cfg, "loss_function")),
         deactivate_vmap=bool(_get(cfg, "deactivate_vmap")),
     )
-    target_updater = SoftUpdate(loss, tau=float(_get(cfg, "tau")))
+    target_updater = FusedSoftUpdate(loss, tau=float(_get(cfg, "tau")))
     actor_optim = _adam(loss.actor_network_params.values(True, True), float(_get(cfg, "actor_lr")))
     critic_optim = _adam(
         loss.qvalue_network_params.values(True, True), float(_get(cfg, "critic_lr"))

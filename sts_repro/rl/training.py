@@ -15,10 +15,11 @@ The loop reads top to bottom (CleanRL style). Per agent step ``k``:
 ``frames_per_batch`` frames; TD3 as in the paper updates after every agent step, so the
 collector would run with ``frames_per_batch=1`` and pay its per-batch machinery (policy
 call through its wrapper, ``step_mdp``, trajectory ids, a new TensorDict) 50,000 times.
-The loop instead keeps two preallocated TensorDicts whose tensors share memory with
-numpy arrays (one the policy reads, one the buffer copies from) and steps the env on
-arrays (:meth:`SitToStandGainEnv.step_arrays`, the same code path as its TorchRL
-``_step``); :func:`bench_env` measures both paths.
+The loop instead runs the actor network and the exploration module on a tensor that
+shares memory with a numpy array, writes each transition into the replay storage from
+one preallocated TensorDict viewing numpy arrays, and steps the env on arrays
+(:meth:`SitToStandGainEnv.step_arrays`, the code path under its TorchRL ``_step``);
+:func:`sts_repro.rl.env.bench_env` measures both env paths.
 
 **Checkpoints** (``checkpoint.pt``, every ``checkpoint_every`` episodes and at the end)
 hold the networks, targets, optimizers, noise std, replay buffer, the torch RNG state
@@ -44,7 +45,6 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from sts_repro.artifacts import atomic_write, write_csv, write_json
 from sts_repro.joints import JOINTS
@@ -474,20 +474,21 @@ class _TransitionSlot:
 
 
 class _Actor:
-    """Exploration policy on arrays: a persistent TensorDict whose observation tensor
-    shares memory with a numpy array, run through ``agents.policy`` (actor + noise)."""
+    """Exploration policy on arrays: TorchRL's actor network and the exploration module
+    applied to a tensor sharing memory with a numpy array. Same maths as
+    ``agents.policy`` (``TensorDictSequential(actor, noise)``) without building and
+    routing a TensorDict per agent step (about 4x the network's cost at batch size 1)."""
 
     def __init__(self, agents: TD3Agents, n_agents: int, obs_dim: int) -> None:
-        self.policy = agents.policy
+        self.net = agents.actor.module  # nn.Sequential(agent-group MLP, Tanh)
+        self.noise = agents.noise
         self.obs = np.zeros((n_agents, obs_dim), dtype=np.float32)
-        self.td = TensorDict({OBSERVATION_KEY: torch.from_numpy(self.obs)}, batch_size=[])
+        self._obs_t = torch.from_numpy(self.obs)
 
     @torch.no_grad()
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         np.copyto(self.obs, obs)
-        with set_exploration_type(ExplorationType.RANDOM):
-            out = self.policy(self.td)
-        return out.get(ACTION_KEY).numpy()
+        return self.noise.add_noise(self.net(self._obs_t)).numpy()
 
 
 def save_checkpoint(path: Path, state: Mapping[str, Any]) -> None:
@@ -552,13 +553,21 @@ def run(cfg: Mapping[str, Any]) -> dict[str, Any]:
     dict with ``curve`` (DataFrame), ``episodes``, ``agent_steps``, ``wall_time_s``,
     ``timing`` (seconds in env, acting, buffer, updates) and ``out_dir``.
     """
+    settings = TrainSettings.from_config(cfg)
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(settings.torch_threads)
+    try:
+        return _train(cfg, settings)
+    finally:
+        torch.set_num_threads(previous_threads)
+
+
+def _train(cfg: Mapping[str, Any], settings: TrainSettings) -> dict[str, Any]:
     from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, make_gain_env
 
-    settings = TrainSettings.from_config(cfg)
     td3_cfg = cfg["td3"]
     out_dir = settings.out_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(settings.torch_threads)
     torch.manual_seed(settings.seed)
     fingerprint = config_fingerprint(cfg)
 
