@@ -11,8 +11,16 @@ imported by an entry point). ``HYDRA_FULL_ERROR=1`` keeps Hydra's full report.
 from __future__ import annotations
 
 import os
-import sys
-import time
+
+# Every matrix in this project is tiny (6 joints, 3x3 models, 128-unit layers), where a
+# multi-threaded BLAS only costs: after a LAPACK call (the LQR design, scipy's filters)
+# OpenBLAS's worker threads spin for about 0.1 s, which on this 2-core machine slowed the
+# next 3000 closed-loop ticks twofold and takes the core a parallel job needs. Set before
+# numpy is first imported (every stage entry point imports this module first).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import sys  # noqa: E402
+import time  # noqa: E402
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
