@@ -10,6 +10,7 @@ defaults:
   - controller@controllers.lqr: lqr
   - controller@controllers.smc: smc
   - controller@controllers.mfac: mfac
+  - controller@controllers.proposed: proposed
   - controller: null
 
 evaluation:

@@ -24,7 +24,7 @@ hydra:
     subdir: ${hydra.job.num}
   sweeper:
     params:
-      controller: pid,lqr,smc,mfac
+      controller: pid,lqr,smc,mfac,proposed
       disturbance.joint: hip,knee,ankle
       disturbance.magnitude_nm: 0,3,6,9,12
   launcher:
