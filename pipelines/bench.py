@@ -5,6 +5,8 @@ The TD3 settings (network, env observation scales) come from the train stage's c
 composed here with the same plant and paths overrides.
 """
 
+import logging
+
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
@@ -21,6 +23,7 @@ def main(cfg: DictConfig) -> None:
         o for o in HydraConfig.get().overrides.task if o.lstrip("+~").split(".")[0] in _SHARED
     ]
     train_cfg = hydra.compose(config_name="train", overrides=overrides)
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its per-buffer INFO lines
     run_stage("bench", lambda c: run(c, train_cfg), cfg, cfg.paths.bench_dir)
 
 

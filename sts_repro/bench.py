@@ -7,7 +7,9 @@ runs on it. To keep them comparable within one run, every measurement is repeate
 a first, discarded round warms up), each figure is the median over the repeats, and each
 ratio is taken within a repeat
 (closed loop over the raw rate measured just before it) before its median is taken, so
-load from other processes hits numerator and denominator alike.
+load from other processes hits numerator and denominator alike. Times are this process's
+CPU time by default (``bench.clock=process``; ``wall`` for elapsed time), which on a
+shared machine measures what the code costs rather than how long it waited for a core.
 
 Reference rates ("raw"): ``mujoco.mj_step`` on the plant with constant controls, from a
 posture held by a stiff PD for ``settle_s`` and then left to the frozen torques, restarted
@@ -57,6 +59,13 @@ PROPOSED_TARGET = 0.25
 """The same for the proposed controller (RBF-MFAC + TD3 actor)."""
 
 
+CLOCKS: dict[str, Callable[[], float]] = {
+    "process": time.process_time,
+    "wall": time.perf_counter,
+}
+"""The timers a benchmark can use (``bench.clock``)."""
+
+
 class BenchError(ValueError):
     """A benchmark setting or input is invalid (one line)."""
 
@@ -79,6 +88,8 @@ class BenchSettings:
     td3_updates : gradient updates per variant and thread count in the update benchmark.
     td3_threads : torch thread counts of the update benchmark.
     env_episodes : episodes of the TD3 environment benchmark.
+    clock : ``process`` (CPU time of this process: what the code costs, whatever else
+        the shared machine runs) or ``wall`` (elapsed time).
     """
 
     repeats: int = 5
@@ -90,8 +101,9 @@ class BenchSettings:
     policy_seed: int = 0
     td3: bool = True
     td3_updates: int = 300
-    td3_threads: tuple[int, ...] = (1, 2)
+    td3_threads: tuple[int, ...] = (1,)
     env_episodes: int = 1
+    clock: str = "process"
 
     @classmethod
     def from_config(cls, node: Mapping[str, Any]) -> BenchSettings:
@@ -108,6 +120,8 @@ class BenchSettings:
         for key in ("repeats", "raw_steps", "chunk_steps", "tick_calls", "scheduler_calls"):
             if not int(getattr(settings, key)) >= 1:
                 raise BenchError(f"bench.{key}={getattr(settings, key)} must be >= 1")
+        if settings.clock not in CLOCKS:
+            raise BenchError(f"bench.clock={settings.clock!r}: expected one of {', '.join(CLOCKS)}")
         if settings.raw_steps % settings.chunk_steps:
             raise BenchError(
                 f"bench.raw_steps={settings.raw_steps} must be a multiple of "
@@ -152,7 +166,12 @@ def held_posture(
 
 
 def raw_step_rate(
-    physics: SitToStandPhysics, posture: HeldPosture, n_steps: int, chunk: int, python_loop: bool
+    physics: SitToStandPhysics,
+    posture: HeldPosture,
+    n_steps: int,
+    chunk: int,
+    python_loop: bool,
+    clock: Callable[[], float] = time.process_time,
 ) -> tuple[float, float]:
     """Steps per second of ``mj_step`` with ``posture.ctrl`` held constant, and the mean
     number of contacts at the end of each chunk.
@@ -168,14 +187,14 @@ def raw_step_rate(
         d.ctrl[:] = posture.ctrl
         d.qacc_warmstart[:] = 0.0
         if python_loop:
-            t0 = time.perf_counter()
+            t0 = clock()
             for _ in range(chunk):
                 step(m, d)
-            elapsed += time.perf_counter() - t0
+            elapsed += clock() - t0
         else:
-            t0 = time.perf_counter()
+            t0 = clock()
             step(m, d, chunk)
-            elapsed += time.perf_counter() - t0
+            elapsed += clock() - t0
         contacts.append(d.ncon)
     return n_steps / elapsed, float(np.mean(contacts))
 
@@ -208,9 +227,10 @@ def timed_simulate(
     scheduler: GainScheduler | None = None,
     error_bound_rad: float = np.deg2rad(30.0),
     control_timestep_s: float = 0.02,
+    clock: Callable[[], float] = time.process_time,
 ) -> tuple[float, Rollout]:
     """Physics steps per second of one :func:`simulate` episode, and its rollout."""
-    t0 = time.perf_counter()
+    t0 = clock()
     rollout = simulate(
         physics,
         controller,
@@ -219,22 +239,24 @@ def timed_simulate(
         error_bound_rad=error_bound_rad,
         control_timestep_s=control_timestep_s,
     )
-    elapsed = time.perf_counter() - t0
+    elapsed = clock() - t0
     return (len(rollout.t) - 1) / elapsed, rollout
 
 
-def physics_replay_rate(physics: SitToStandPhysics, rollout: Rollout) -> tuple[float, bool]:
+def physics_replay_rate(
+    physics: SitToStandPhysics, rollout: Rollout, clock: Callable[[], float] = time.process_time
+) -> tuple[float, bool]:
     """Steps per second of a bare Python ``mj_step`` loop that replays ``rollout``'s torques
     from the seated keyframe, and whether it reproduced the rollout's ``qpos`` exactly."""
     m, d = physics.model.ptr, physics.data.ptr
     torque = rollout.torque.reshape(len(rollout.t), 6)
     physics.reset_to_keyframe("seated")
     ctrl, step = d.ctrl, mujoco.mj_step
-    t0 = time.perf_counter()
+    t0 = clock()
     for k in range(1, len(torque)):
         ctrl[:] = torque[k]
         step(m, d)
-    elapsed = time.perf_counter() - t0
+    elapsed = clock() - t0
     same = bool(np.array_equal(d.qpos, rollout.qpos[-1]))
     return (len(torque) - 1) / elapsed, same
 
@@ -274,10 +296,15 @@ def closed_loop_benchmark(
 ) -> dict[str, list[float]]:
     """Interleaved repeats of the raw rates (seated posture) and every case's closed loop,
     physics replay and loop replay; fills the cases and returns the raw rates."""
+    clock = CLOCKS[settings.clock]
     raw: dict[str, list[float]] = {"python_loop": [], "c_loop": []}
     for repeat in range(-1, settings.repeats):  # repeat -1 warms up and is discarded
-        py, _ = raw_step_rate(physics, posture, settings.raw_steps, settings.chunk_steps, True)
-        c, _ = raw_step_rate(physics, posture, settings.raw_steps, settings.chunk_steps, False)
+        py, _ = raw_step_rate(
+            physics, posture, settings.raw_steps, settings.chunk_steps, True, clock
+        )
+        c, _ = raw_step_rate(
+            physics, posture, settings.raw_steps, settings.chunk_steps, False, clock
+        )
         if repeat >= 0:
             raw["python_loop"].append(py)
             raw["c_loop"].append(c)
@@ -289,6 +316,7 @@ def closed_loop_benchmark(
                 case.scheduler,
                 error_bound_rad,
                 control_timestep_s,
+                clock,
             )
             case.diverged, case.ticks = rollout.diverged, len(rollout.t) - 1
             case.rollout = rollout
@@ -307,10 +335,10 @@ def closed_loop_benchmark(
                 reference.phase[:n],
             )
             replay_rate, replayed = timed_simulate(
-                physics, ReplayController(rollout.torque), ran, None, 1e9, control_timestep_s
+                physics, ReplayController(rollout.torque), ran, None, 1e9, control_timestep_s, clock
             )
             case.replay_rates.append(replay_rate)
-            physics_rate, exact = physics_replay_rate(physics, rollout)
+            physics_rate, exact = physics_replay_rate(physics, rollout, clock)
             case.physics_rates.append(physics_rate)
             case.replay_exact &= exact and bool(np.array_equal(replayed.qpos, rollout.qpos))
     return raw
@@ -319,15 +347,22 @@ def closed_loop_benchmark(
 # -- per-tick costs ------------------------------------------------------------------------
 
 
-def _calls_per_s(fn: Callable[[int], Any], calls: int) -> float:
-    t0 = time.perf_counter()
+def _seconds_per_call(
+    fn: Callable[[int], Any], calls: int, clock: Callable[[], float] = time.process_time
+) -> float:
+    t0 = clock()
     for k in range(calls):
         fn(k)
-    return (time.perf_counter() - t0) / calls
+    return (clock() - t0) / calls
 
 
 def controller_tick_us(
-    controller: Any, physics: SitToStandPhysics, rollout: Rollout, reference: Reference, calls: int
+    controller: Any,
+    physics: SitToStandPhysics,
+    rollout: Rollout,
+    reference: Reference,
+    calls: int,
+    clock: Callable[[], float] = time.process_time,
 ) -> float:
     """Microseconds per ``controller.torque`` call on states of ``rollout``.
 
@@ -335,7 +370,7 @@ def controller_tick_us(
     differences); model-based controllers see the physics after one ``mj_step1`` at the
     seated keyframe (their cost does not depend on where the model is evaluated). The
     harness's own loop (indexing, the call) is measured with a constant controller and
-    subtracted.
+    subtracted. Best of three.
     """
     physics.reset_to_keyframe("seated")
     mujoco.mj_step1(physics.model.ptr, physics.data.ptr)
@@ -346,36 +381,47 @@ def controller_tick_us(
     zero = np.zeros((2, 3))
     controller.reset()
 
-    def call(k: int, fn=controller.torque) -> Any:
-        i = k % n
-        return fn(t[i], q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i])
+    def constant(time_s, q, qd, q_ref, qd_ref, qdd_ref) -> np.ndarray:
+        return zero
 
-    def null(k: int) -> Any:
-        i = k % n
-        return (lambda *args: zero)(t[i], q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i])
+    def caller(fn: Callable[..., Any]) -> Callable[[int], Any]:
+        def call(k: int) -> Any:
+            i = k % n
+            return fn(t[i], q[i], qd[i], q_ref[i], qd_ref[i], qdd_ref[i])
 
-    best = min(_calls_per_s(call, calls) for _ in range(3))
-    harness = min(_calls_per_s(null, calls) for _ in range(3))
+        return call
+
+    best = min(_seconds_per_call(caller(controller.torque), calls, clock) for _ in range(3))
+    harness = min(_seconds_per_call(caller(constant), calls, clock) for _ in range(3))
     controller.reset()
     return 1e6 * max(best - harness, 0.0)
 
 
 def scheduler_call_us(
-    scheduler: GainScheduler, controller: Any, observation: Mapping, calls: int
+    scheduler: GainScheduler,
+    controller: Any,
+    observation: Mapping,
+    calls: int,
+    clock: Callable[[], float] = time.process_time,
 ) -> dict[str, float]:
     """Microseconds per gain-scheduler call (observation -> actor -> action) and per gain
     update of the controller (``gain_scale_from_action`` + ``set_gain_scale``), both once
-    per agent step."""
+    per agent step. The gain update alternates between two actions, as a policy's do."""
     from sts_repro.controllers.schedule import gain_scale_from_action
 
-    action = scheduler(observation, controller)
-    act = min(_calls_per_s(lambda k: scheduler(observation, controller), calls) for _ in range(3))
-    gain = min(
-        _calls_per_s(lambda k: controller.set_gain_scale(gain_scale_from_action(action)), calls)
-        for _ in range(3)
-    )
+    action = np.asarray(scheduler(observation, controller))
+    actions = (action, np.clip(-action + 0.1, -1.0, 1.0))
+
+    def act(k: int) -> Any:
+        return scheduler(observation, controller)
+
+    def update(k: int) -> None:
+        controller.set_gain_scale(gain_scale_from_action(actions[k % 2]))
+
+    actor_s = min(_seconds_per_call(act, calls, clock) for _ in range(3))
+    update_s = min(_seconds_per_call(update, calls, clock) for _ in range(3))
     controller.reset()
-    return {"actor_us": 1e6 * act, "gain_update_us": 1e6 * gain}
+    return {"actor_us": 1e6 * actor_s, "gain_update_us": 1e6 * update_s}
 
 
 # -- the proposed controller ---------------------------------------------------------------
@@ -542,6 +588,7 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     error_bound = np.deg2rad(float(evaluation["error_bound_deg"]))
     step_s = float(evaluation["control_timestep_s"])
     physics = SitToStandPhysics.from_config(cfg["plant"])
+    clock = CLOCKS[settings.clock]
     result: dict[str, Any] = {"machine": machine_info(), "settings": settings.__dict__.copy()}
     result["settings"]["td3_threads"] = list(settings.td3_threads)
     started = time.perf_counter()
@@ -552,11 +599,11 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     raw_table = {}
     for key, posture in postures.items():
         rows: dict[str, list[float]] = {"python_loop": [], "c_loop": [], "contacts": []}
-        raw_step_rate(physics, posture, settings.chunk_steps, settings.chunk_steps, True)  # warm-up
+        raw_step_rate(physics, posture, settings.chunk_steps, settings.chunk_steps, True, clock)
         for _ in range(settings.repeats):
             for loop, python in (("python_loop", True), ("c_loop", False)):
                 rate, contacts = raw_step_rate(
-                    physics, posture, settings.raw_steps, settings.chunk_steps, python
+                    physics, posture, settings.raw_steps, settings.chunk_steps, python, clock
                 )
                 rows[loop].append(rate)
                 rows["contacts"].append(contacts)
@@ -619,14 +666,16 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
             "diverged": case.diverged,
         }
         row["controller_call_us"] = controller_tick_us(
-            controller, physics, case.rollout, reference, settings.tick_calls
+            controller, physics, case.rollout, reference, settings.tick_calls, clock
         )
         if case.scheduler is not None:
             from sts_repro.task import SitToStand, make_environment
 
             task = SitToStand(reference, controller, None, error_bound, record=False)
             obs = make_environment(physics, task, step_s).reset().observation
-            costs = scheduler_call_us(case.scheduler, controller, obs, settings.scheduler_calls)
+            costs = scheduler_call_us(
+                case.scheduler, controller, obs, settings.scheduler_calls, clock
+            )
             ticks_per_step = round(step_s / physics.timestep())
             row.update(costs)
             row["scheduler_per_tick_us"] = (
@@ -680,8 +729,14 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         f"{m['date_utc']} UTC; {m['platform']}, {m['cpus']} CPUs; Python {m['python']}, "
         f"MuJoCo {m['mujoco']}, numpy {m['numpy']}, torch {m['torch']}. "
         f"1-min load average at the start: {m.get('load_average_1min', float('nan')):.2f} "
-        "(the machine is shared: figures are medians of "
-        f"{s['repeats']} interleaved repeats, ratios taken within a repeat).",
+        "The machine is shared: figures are medians of "
+        f"{s['repeats']} interleaved repeats, ratios taken within a repeat, and timed in "
+        + (
+            "CPU time of this process (`time.process_time`: what the code costs, not the "
+            "waiting for a core that other processes hold)."
+            if s.get("clock", "process") == "process"
+            else "wall-clock time."
+        ),
         "",
         "## Raw MuJoCo (`mj_step`, constant controls)",
         "",
@@ -824,6 +879,8 @@ def render_markdown(result: Mapping[str, Any]) -> str:
     else:
         env = td3["env"]
         lines += [
+            "Wall-clock, from the TD3 helpers `sts_repro.rl.env.bench_env` and "
+            "`sts_repro.rl.training.bench_update`. "
             f"Environment (random actions, {s['env_episodes']} episode(s)): "
             f"{_fmt(env['arrays_frames_per_s'])} agent frames/s on the numpy path the training "
             f"loop uses ({_fmt(env['arrays_frames_per_s'] * env['ticks_per_step'])} physics "
