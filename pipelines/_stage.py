@@ -22,26 +22,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable
-from importlib import metadata
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
 from sts_repro.artifacts import write_json
-
-PACKAGES = (
-    "torch",
-    "torchrl",
-    "tensordict",
-    "mujoco",
-    "dm-control",
-    "hydra-core",
-    "rerun-sdk",
-    "numpy",
-    "scipy",
-    "opencv-python-headless",
-    "av",
-)
+from sts_repro.provenance import package_versions
 
 
 def config_error_line(error: BaseException) -> str:
@@ -97,16 +83,6 @@ def report_config_errors_in_one_line() -> None:
 
 
 report_config_errors_in_one_line()
-
-
-def package_versions() -> dict[str, str]:
-    versions = {}
-    for name in PACKAGES:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
 
 
 def stage_config(cfg: DictConfig) -> dict:

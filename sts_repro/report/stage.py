@@ -23,45 +23,21 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Mapping
-from importlib import metadata
 from pathlib import Path
 
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from sts_repro.artifacts import write_text
+from sts_repro.provenance import package_versions
 from sts_repro.report import claims, figures, paper, tables
 from sts_repro.report.tables import ReportInputError
 
-PACKAGES: tuple[str, ...] = (
-    "torch",
-    "torchrl",
-    "tensordict",
-    "mujoco",
-    "dm-control",
-    "hydra-core",
-    "rerun-sdk",
-    "numpy",
-    "scipy",
-    "matplotlib",
-    "pandas",
-)
 STAGE_ORDER: tuple[str, ...] = ("reference", "train", "evaluate", "sweep", "report", "bench")
 
 
 class MissingArtifactError(ReportInputError):
     """A required artifact does not exist (the message names the file)."""
-
-
-def package_versions(names=PACKAGES) -> dict[str, str]:
-    """Installed versions (``importlib.metadata``), "not installed" when absent."""
-    versions = {}
-    for name in names:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
 
 
 def read_csv(path: Path) -> pd.DataFrame:
