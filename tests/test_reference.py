@@ -191,12 +191,24 @@ def test_synthetic_with_the_recorded_seated_ankle_enters_the_support_soon_after_
 def test_stage_writes_npz_csv_and_figures(tmp_path, capsys):
     from sts_repro.reference.stage import run
 
-    cfg = compose_reference(f"paths.reference_dir={tmp_path}")
+    cfg = compose_reference(
+        f"paths.reference_dir={tmp_path}", f"paths.rerun_dir={tmp_path / 'rerun'}"
+    )
     result = run(cfg)
     out = capsys.readouterr().out
     assert "COM outside the feet by at most" in out and "static torque per side" in out
     files = sorted(p.name for p in tmp_path.iterdir())
-    assert files == ["reference.csv", "reference.npz", "reference_fig3.pdf", "reference_fig3.png"]
+    assert files == [
+        "reference.csv",
+        "reference.npz",
+        "reference_fig3.pdf",
+        "reference_fig3.png",
+        "rerun",
+    ]
+    from sts_repro.logging.recording import entity_components
+
+    entities = entity_components(tmp_path / "rerun" / "reference.rrd")
+    assert any(e.startswith("/reference/knee/angle_deg") for e in entities)
     assert (tmp_path / "reference_fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "reference_fig3.pdf").read_bytes()[:5] == b"%PDF-"
     ref = load_reference(tmp_path / "reference.npz")
@@ -214,7 +226,11 @@ def test_stage_writes_npz_csv_and_figures(tmp_path, capsys):
 def test_stage_duration_override(tmp_path):
     from sts_repro.reference.stage import run
 
-    result = run(compose_reference("reference.duration_s=8", f"paths.reference_dir={tmp_path}"))
+    result = run(
+        compose_reference(
+            "reference.duration_s=8", f"paths.reference_dir={tmp_path}", "logging.enabled=false"
+        )
+    )
     ref = result["reference"]
     assert len(ref) == 8001 and ref.t[-1] == 8.0
 

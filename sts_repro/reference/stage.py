@@ -270,6 +270,17 @@ def run(cfg: Mapping) -> dict[str, Any]:
         paths[fmt] = atomic_write(
             out_dir / f"reference_fig3.{fmt}", lambda fh, data=data: fh.write(data)
         )
+    logging_cfg = cfg.get("logging")
+    if logging_cfg is not None and logging_cfg["enabled"]:
+        from sts_repro.logging.recording import log_reference, recording, reference_blueprint
+
+        paths["rrd"] = Path(str(cfg["paths"]["rerun_dir"])) / "reference.rrd"
+        with recording(
+            paths["rrd"],
+            blueprint=reference_blueprint(),
+            application_id=str(logging_cfg["application_id"]),
+        ) as rec:
+            log_reference(rec, ref)
     lines = summary_lines(ref, meta, check)
     lines.append("  wrote " + ", ".join(str(p) for p in paths.values()))
     print("\n".join(lines))
