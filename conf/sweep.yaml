@@ -7,6 +7,7 @@ defaults:
   - plant: default
   - paths: default
   - disturbance: default
+  - logging: default
   - controller: null
   - override hydra/launcher: joblib
 

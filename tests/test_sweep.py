@@ -43,6 +43,11 @@ def test_tiny_sweep_on_joblib(tmp_path):
     assert knee[12] > knee[0]  # the disturbance shows in the disturbed joint's tracking
     assert (tmp_path / "sweep" / "table10.md").stat().st_size > 0
     assert (tmp_path / "sweep" / "robustness.png").stat().st_size > 0
+    from sts_repro.logging.recording import entity_components
+
+    entities = entity_components(tmp_path / "rerun" / "sweep.rrd")
+    assert "/sweep/knee/pid/12Nm/error_deg/knee" in entities
+    assert "/sweep/knee/pid/0Nm/torque_nm/knee" in entities
 
 
 def test_sweep_refuses_a_window_outside_the_episode(tmp_path):

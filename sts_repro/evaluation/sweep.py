@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from sts_repro.artifacts import write_csv
+from sts_repro.artifacts import write_csv, write_npz
 from sts_repro.evaluation.metrics import rollout_metrics
 from sts_repro.evaluation.stage import (
     EvaluationError,
@@ -24,6 +24,9 @@ from sts_repro.evaluation.stage import (
     missing_policies,
     run_controller,
 )
+
+SERIES_RATE_HZ = 100.0
+"""Rate of the time series a cell keeps for the sweep's rerun recording."""
 
 ROBUSTNESS_COLUMNS = (
     "controller",
@@ -60,9 +63,13 @@ def run(cfg: DictConfig) -> dict:
         print(f"[sweep] {name}: skipped, no trained policy ({missing[0]})")
         return {"rows": []}
     reference = load_stage_reference(cfg)
-    rows = []
+    rows, series = [], {}
+    stride = max(1, round(1.0 / (SERIES_RATE_HZ * reference.dt_s)))
     for rollout in run_controller(cfg, cfg.controller, reference, disturbance):
         seed = rollout.controller.rsplit("_seed", 1)[1] if "_seed" in rollout.controller else ""
+        series[f"seed{seed}_t"] = rollout.t[::stride]
+        series[f"seed{seed}_error_deg"] = np.rad2deg(rollout.error[::stride])
+        series[f"seed{seed}_torque_nm"] = rollout.torque[::stride]
         for row in rollout_metrics(rollout):
             if row["joint"] == "average":
                 continue
@@ -79,10 +86,39 @@ def run(cfg: DictConfig) -> dict:
                     "diverged_time_s": row["diverged_time_s"],
                 }
             )
-    cell = f"{name}__{disturbance.joint}__{disturbance.magnitude_nm:g}.csv"
-    write_csv(cells_dir(cfg) / cell, pd.DataFrame(rows, columns=ROBUSTNESS_COLUMNS))
+    cell = f"{name}__{disturbance.joint}__{disturbance.magnitude_nm:g}"
+    write_npz(cells_dir(cfg) / f"{cell}.npz", series)
+    write_csv(cells_dir(cfg) / f"{cell}.csv", pd.DataFrame(rows, columns=ROBUSTNESS_COLUMNS))
     print(f"[sweep] {name} {disturbance.joint} {disturbance.magnitude_nm:g} Nm: {len(rows)} rows")
     return {"rows": rows}
+
+
+def write_recording(cfg: DictConfig, cell_files: list[Path]) -> Path:
+    """``<rerun_dir>/sweep.rrd`` from the cells' time series."""
+    from sts_repro.logging.recording import write_sweep_recording
+
+    cells = []
+    for csv_path in cell_files:
+        first = pd.read_csv(csv_path, dtype={"seed": str}).iloc[0]
+        with np.load(csv_path.with_suffix(".npz")) as arrays:
+            seeds = sorted({k.split("_", 1)[0][4:] for k in arrays.files})
+            for seed in seeds:
+                cells.append(
+                    {
+                        "controller": first["controller"],
+                        "disturbed_joint": first["disturbed_joint"],
+                        "magnitude_nm": first["magnitude_nm"],
+                        "seed": seed,
+                        "t": arrays[f"seed{seed}_t"],
+                        "error_deg": arrays[f"seed{seed}_error_deg"],
+                        "torque_nm": arrays[f"seed{seed}_torque_nm"],
+                    }
+                )
+    return write_sweep_recording(
+        Path(cfg.paths.rerun_dir) / "sweep.rrd",
+        cells,
+        application_id=str(cfg.logging.application_id),
+    )
 
 
 def aggregate(cfg: DictConfig) -> dict:
@@ -101,6 +137,8 @@ def aggregate(cfg: DictConfig) -> dict:
     markdown = write_table10(frame, out_dir)[0].read_text()
     figure = sweep_figure(frame, out_dir / "robustness")
     print(markdown)
+    if cfg.get("logging") is not None and cfg.logging.enabled:
+        write_recording(cfg, files)
     diverged = frame[frame["diverged"].astype(bool)]
     return {
         "robustness": frame,

@@ -14,6 +14,8 @@ Every 1 kHz series is sent as whole columns with ``send_columns`` after the run 
     /<prefix>/<controller>/scene/<body>[/<geom>]                 3D scene (scene.py)
     /<prefix>/<controller>/video                                 AssetVideo + frame references
 
+- sweep, on ``sim_time``: ``/sweep/<disturbed joint>/<controller>/<magnitude>Nm[_seed<k>]/
+  error_deg/<joint>`` (right leg) and ``.../torque_nm/<disturbed joint>``;
 - reference: ``/reference/<joint>/{angle_deg,velocity_deg_s,acceleration_deg_s2}``,
   ``/reference/phase``;
 - training, on sequence timelines ``agent_step`` and ``episode``:
@@ -611,3 +613,67 @@ def entity_components(path: str | os.PathLike[str]) -> dict[str, dict[str, int]]
                 continue
             components[column] = components.get(column, 0) + chunk.num_rows
     return out
+
+
+def write_sweep_recording(
+    path: str | os.PathLike[str],
+    cells: Sequence[Mapping[str, Any]],
+    *,
+    application_id: str = APPLICATION_ID,
+) -> Path:
+    """One ``.rrd`` of the disturbance sweep: per cell, the right leg's tracking error of
+    every joint and the disturbed joint's torque, on ``sim_time``.
+
+    Each cell maps ``controller``, ``disturbed_joint``, ``magnitude_nm``, ``seed`` ("" for
+    an unscheduled controller), ``t`` (K,), ``error_deg`` (K, 2, 3) and ``torque_nm``
+    (K, 2, 3). The default blueprint has a tab per disturbed joint with one view per
+    controller, all magnitudes overlaid.
+    """
+    by_tab: dict[str, set[str]] = {}
+    with recording(path, application_id=application_id) as rec:
+        for cell in cells:
+            joint_hit = str(cell["disturbed_joint"])
+            controller = str(cell["controller"])
+            label = f"{float(cell['magnitude_nm']):g}Nm" + (
+                f"_seed{cell['seed']}" if str(cell.get("seed", "")) else ""
+            )
+            t = _require("t", cell["t"], (None,), label).astype(float)
+            error = _require("error_deg", cell["error_deg"], (t.size, 2, 3), label)
+            torque = _require("torque_nm", cell["torque_nm"], (t.size, 2, 3), label)
+            time = rr.TimeColumn(SIM_TIME, duration=t)
+            root = f"/sweep/{joint_hit}/{controller}/{label}"
+            shade = _color(int(float(cell["magnitude_nm"]) // 3))
+            for j, joint in enumerate(JOINTS):
+                _series(
+                    rec,
+                    f"{root}/error_deg/{joint}",
+                    time,
+                    error[:, 0, j],
+                    name=f"{label} {joint} error",
+                    color=shade,
+                )
+            hit = JOINTS.index(joint_hit)
+            _series(
+                rec,
+                f"{root}/torque_nm/{joint_hit}",
+                time,
+                torque[:, 0, hit],
+                name=f"{label} {joint_hit} torque",
+                color=shade,
+            )
+            by_tab.setdefault(joint_hit, set()).add(controller)
+        tabs = [
+            rrb.Vertical(
+                *[
+                    rrb.TimeSeriesView(
+                        origin=f"/sweep/{joint_hit}/{controller}",
+                        name=f"{controller}: errors under a {joint_hit} disturbance (deg)",
+                    )
+                    for controller in sorted(controllers)
+                ],
+                name=f"{joint_hit} disturbed",
+            )
+            for joint_hit, controllers in sorted(by_tab.items())
+        ]
+        rec.send_blueprint(rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True))
+    return Path(path)
