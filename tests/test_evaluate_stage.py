@@ -74,9 +74,27 @@ def test_short_evaluation_writes_every_artifact(reference_artifacts):
     ):
         for suffix in (".png", ".pdf"):
             assert (out / "figures" / f"{figure}{suffix}").stat().st_size > 0
-    assert (reference_artifacts / "rerun" / "evaluate.rrd").stat().st_size > 0
+    from sts_repro.logging.recording import entity_components
+    from sts_repro.logging.video import frame_indices
+
+    contents = entity_components(reference_artifacts / "rerun" / "evaluate.rrd")
+    n_frames = len(frame_indices(np.arange(2001) * 1e-3, cfg.logging.video.fps))
     for name in names:
         assert (reference_artifacts / "videos" / f"evaluate_{name}.mp4").stat().st_size > 0
+        for joint in ("hip", "knee", "ankle"):
+            for series in (
+                "angle_deg/right",
+                "angle_deg/reference",
+                "error_deg/left",
+                "torque_nm/right",
+            ):
+                assert contents[f"/evaluate/{name}/{joint}/{series}"]["Scalars:scalars"] == 2001
+        scene = [e for e in contents if e.startswith(f"/evaluate/{name}/scene/")]
+        assert any("Transform3D:translation" in contents[e] for e in scene)
+        video = contents[f"/evaluate/{name}/video"]
+        assert video["AssetVideo:blob"] == 1
+        assert video["VideoFrameReference:timestamp"] == n_frames
+        assert result["videos"][name].name == f"evaluate_{name}.mp4"
     assert "proposed" in result["skipped"] or "proposed" not in cfg.controllers
 
 
