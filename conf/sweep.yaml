@@ -9,7 +9,7 @@ defaults:
   - disturbance: default
   - logging: default
   - controller: null
-  - override hydra/launcher: joblib
+  - override hydra/launcher: joblib_per_core
 
 evaluation:
   reference_path: ${paths.reference_dir}/reference.npz
@@ -28,8 +28,6 @@ hydra:
       controller: pid,lqr,smc,mfac,proposed
       disturbance.joint: hip,knee,ankle
       disturbance.magnitude_nm: 0,3,6,9,12
-  launcher:
-    n_jobs: 2
   callbacks:
     aggregate:
       _target_: pipelines.sweep.AggregateSweep

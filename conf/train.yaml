@@ -13,7 +13,7 @@ defaults:
   - logging: default
   # The launcher must be chosen here or on the command line: Hydra ignores it inside a
   # swept experiment config (DESIGN.md).
-  - override hydra/launcher: joblib
+  - override hydra/launcher: joblib_per_core
 
 seed: 0
 
@@ -59,5 +59,3 @@ hydra:
   sweeper:
     params:
       seed: 0,1,2
-  launcher:
-    n_jobs: 2
