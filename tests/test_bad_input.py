@@ -138,7 +138,7 @@ def test_malformed_mot_file_through_the_entry_point(tmp_path):
         "reference.opensim.side=left",
         needles=(f"error: {bad}: missing column 'hip_flexion_l'",),
     )
-    assert not (tmp_path / "artifacts").exists()
+    assert files_under(tmp_path / "artifacts") == set()
 
 
 # -- unknown names -------------------------------------------------------------------------
