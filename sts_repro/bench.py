@@ -728,7 +728,7 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         "",
         f"{m['date_utc']} UTC; {m['platform']}, {m['cpus']} CPUs; Python {m['python']}, "
         f"MuJoCo {m['mujoco']}, numpy {m['numpy']}, torch {m['torch']}. "
-        f"1-min load average at the start: {m.get('load_average_1min', float('nan')):.2f} "
+        f"1-min load average at the start: {m.get('load_average_1min', float('nan')):.2f}. "
         "The machine is shared: figures are medians of "
         f"{s['repeats']} interleaved repeats, ratios taken within a repeat, and timed in "
         + (
@@ -787,8 +787,8 @@ def render_markdown(result: Mapping[str, Any]) -> str:
             [
                 r["controller"],
                 f"{_fmt(r['steps_per_s'])} ({_fmt(r['best_steps_per_s'])})",
-                f"{r['ratio_to_raw_c']:.2f} ({r['best_ratio_to_raw_c']:.2f})",
-                f"{r['ratio_to_raw_python']:.2f} ({r['best_ratio_to_raw_python']:.2f})",
+                f"{r['ratio_to_raw_c']:.3f} ({r['best_ratio_to_raw_c']:.3f})",
+                f"{r['ratio_to_raw_python']:.3f} ({r['best_ratio_to_raw_python']:.3f})",
                 f"{r['target']:.2f}",
                 ("yes" if r["meets_target_c"] else "no")
                 + " / "
