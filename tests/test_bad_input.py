@@ -136,7 +136,7 @@ def test_malformed_mot_file_through_the_entry_point(tmp_path):
         "reference=opensim",
         f"reference.opensim.path={bad}",
         "reference.opensim.side=left",
-        needles=(f"error: {bad}: missing column 'hip_flexion_l'",),
+        needles=(f"error: reference: {bad}: missing column 'hip_flexion_l'",),
     )
     assert files_under(tmp_path / "artifacts") == set()
 

@@ -421,7 +421,11 @@ def test_rbf_mfac_matches_a_direct_transcription_of_the_equations(input_unit):
 
 @pytest.mark.parametrize("path", sorted(CONF_DIR.glob("*.yaml")), ids=lambda p: p.stem)
 def test_every_controller_yaml_builds(path):
-    cfg = OmegaConf.load(path)
+    # Composed as the stages compose it (defaults lists and interpolations resolved).
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(CONF_DIR.parent), version_base=None):
+        cfg = compose(config_name="evaluate", overrides=[f"controller={path.stem}"]).controller
     ctrl = build_controller(cfg, ToyPlant())
     assert isinstance(ctrl, Controller)
     assert ctrl.name == cfg.name

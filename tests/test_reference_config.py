@@ -67,5 +67,5 @@ def test_entry_point_turns_a_bad_file_into_exit_code_2(tmp_path):
     )
     assert proc.returncode == 2, proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
-    assert lines == [f"error: {bad}: no 'endheader' line ending the header"]
+    assert lines == [f"error: reference: {bad}: no 'endheader' line ending the header"]
     assert not out_dir.exists()
