@@ -444,7 +444,12 @@ def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
     limits = plant_cfg["torque_limit_nm"]
     for side in SIDES:
         for joint in JOINTS:
-            limit = float(limits[joint])
+            try:
+                limit = float(limits[joint])
+            except (TypeError, ValueError):
+                raise PlantConfigError(
+                    f"plant.torque_limit_nm.{joint} must be a number, got {limits[joint]!r}"
+                ) from None
             if not np.isfinite(limit) or limit <= 0:
                 raise PlantConfigError(
                     f"plant.torque_limit_nm.{joint} must be positive (tau_min = -tau_max), "
