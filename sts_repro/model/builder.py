@@ -101,6 +101,31 @@ def _add_exo_link(parent, name: str, link_cfg: Mapping, origin, along, lateral_s
     return body
 
 
+def _limb_segment(body, geom_name: str, segment: Segment, com_pos, end, radius: float, rgba):
+    """A thigh or shank: its inertial along the body's z axis and a capsule from the joint."""
+    _segment_inertial(body, segment, com_pos, 2, radius)
+    _capsule(body, geom_name, [0, 0, 0], end, radius, rgba)
+
+
+def _foot(body, side: str, foot: Segment, length_m: float, heel_m: float, height_m: float, rgba):
+    """A foot from heel to toe, ``height_m`` above its ankle frame (negative: below)."""
+    centre = [length_m / 2 - heel_m, 0, height_m / 2]
+    body.add(
+        "inertial", pos=centre, mass=foot.mass_kg, diaginertia=[foot.transverse_inertia_kgm2] * 3
+    )
+    body.add(
+        "geom",
+        name=f"foot_{side}_geom",
+        type="box",
+        size=[length_m / 2, 0.045, abs(height_m) / 2],
+        pos=centre,
+        rgba=rgba,
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+
+
 def _capsule(body, name: str, start, end, radius: float, rgba) -> None:
     body.add(
         "geom",
@@ -222,56 +247,40 @@ def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
             **extra,
         )
 
+    def rotation_hinge(body, name):
+        # Passive: present in the exoskeleton, not actuated (paper Sec. 2.1).
+        hinge(
+            body,
+            None,
+            name,
+            [0, 0, 1],
+            "hip_rotation",
+            stiffness=float(jcfg["hip_rotation_stiffness_nm_per_rad"]),
+            damping=float(jcfg["hip_rotation_damping_nms_per_rad"]),
+        )
+
     skin = [0.86, 0.68, 0.56, 1]
     # Left leg, climbing: foot (fixed) -> ankle -> shank -> knee -> thigh -> hip -> HAT.
     foot_l = world.add("body", name="foot_l", pos=[0, hip_half, 0])
-    foot_l.add(
-        "inertial",
-        pos=[foot_len / 2 - heel, 0, ankle_h / 2],
-        mass=foot.mass_kg,
-        diaginertia=[foot.transverse_inertia_kgm2] * 3,
-    )
-    foot_l.add(
-        "geom",
-        name="foot_l_geom",
-        type="box",
-        size=[foot_len / 2, 0.045, ankle_h / 2],
-        pos=[foot_len / 2 - heel, 0, ankle_h / 2],
-        rgba=skin,
-        contype=0,
-        conaffinity=0,
-        mass=0,
-    )
+    _foot(foot_l, "l", foot, foot_len, heel, ankle_h, skin)
     shank_l = foot_l.add("body", name="shank_l", pos=[0, 0, ankle_h])
     hinge(shank_l, "left", "ankle_l", _FLEXION_AXIS["left"]["ankle"], "ankle")
-    _segment_inertial(
-        shank_l,
-        shank,
-        [0, 0, shank.length_m - shank.com_from_proximal_m],
-        2,
-        float(geo["shank_radius_m"]),
-    )
-    _capsule(
+    _limb_segment(
         shank_l,
         "shank_l_geom",
-        [0, 0, 0],
+        shank,
+        [0, 0, shank.length_m - shank.com_from_proximal_m],
         [0, 0, shank.length_m],
         float(geo["shank_radius_m"]),
         skin,
     )
     thigh_l = shank_l.add("body", name="thigh_l", pos=[0, 0, shank.length_m])
     hinge(thigh_l, "left", "knee_l", _FLEXION_AXIS["left"]["knee"], "knee")
-    _segment_inertial(
-        thigh_l,
-        thigh,
-        [0, 0, thigh.length_m - thigh.com_from_proximal_m],
-        2,
-        float(geo["thigh_radius_m"]),
-    )
-    _capsule(
+    _limb_segment(
         thigh_l,
         "thigh_l_geom",
-        [0, 0, 0],
+        thigh,
+        [0, 0, thigh.length_m - thigh.com_from_proximal_m],
         [0, 0, thigh.length_m],
         float(geo["thigh_radius_m"]),
         skin,
@@ -279,15 +288,7 @@ def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
     yoke_l = thigh_l.add("body", name="hip_yoke_l", pos=[0, 0, thigh.length_m])
     hinge(yoke_l, "left", "hip_l", _FLEXION_AXIS["left"]["hip"], "hip")
     hat_body = yoke_l.add("body", name="hat", pos=[0, 0, 0])
-    hinge(
-        hat_body,
-        None,
-        "hip_rotation_l",
-        [0, 0, 1],
-        "hip_rotation",
-        stiffness=float(jcfg["hip_rotation_stiffness_nm_per_rad"]),
-        damping=float(jcfg["hip_rotation_damping_nms_per_rad"]),
-    )
+    rotation_hinge(hat_body, "hip_rotation_l")
     trunk_r = float(geo["trunk_radius_m"])
     _segment_inertial(hat_body, hat, [0, -hip_half, hat.com_from_proximal_m], 2, trunk_r)
     _capsule(hat_body, "pelvis_geom", [0, 0, 0], [0, -2 * hip_half, 0], 0.06, skin)
@@ -313,60 +314,32 @@ def build_model(plant_cfg: Mapping) -> mjcf.RootElement:
 
     # Right leg, descending: HAT -> hip rotation -> hip -> thigh -> knee -> shank -> ankle -> foot.
     yoke_r = hat_body.add("body", name="hip_yoke_r", pos=[0, -2 * hip_half, 0])
-    hinge(
-        yoke_r,
-        None,
-        "hip_rotation_r",
-        [0, 0, 1],
-        "hip_rotation",
-        stiffness=float(jcfg["hip_rotation_stiffness_nm_per_rad"]),
-        damping=float(jcfg["hip_rotation_damping_nms_per_rad"]),
-    )
+    rotation_hinge(yoke_r, "hip_rotation_r")
     thigh_r = yoke_r.add("body", name="thigh_r", pos=[0, 0, 0])
     hinge(thigh_r, "right", "hip_r", _FLEXION_AXIS["right"]["hip"], "hip")
-    _segment_inertial(
-        thigh_r, thigh, [0, 0, -thigh.com_from_proximal_m], 2, float(geo["thigh_radius_m"])
-    )
-    _capsule(
+    _limb_segment(
         thigh_r,
         "thigh_r_geom",
-        [0, 0, 0],
+        thigh,
+        [0, 0, -thigh.com_from_proximal_m],
         [0, 0, -thigh.length_m],
         float(geo["thigh_radius_m"]),
         skin,
     )
     shank_r = thigh_r.add("body", name="shank_r", pos=[0, 0, -thigh.length_m])
     hinge(shank_r, "right", "knee_r", _FLEXION_AXIS["right"]["knee"], "knee")
-    _segment_inertial(
-        shank_r, shank, [0, 0, -shank.com_from_proximal_m], 2, float(geo["shank_radius_m"])
-    )
-    _capsule(
+    _limb_segment(
         shank_r,
         "shank_r_geom",
-        [0, 0, 0],
+        shank,
+        [0, 0, -shank.com_from_proximal_m],
         [0, 0, -shank.length_m],
         float(geo["shank_radius_m"]),
         skin,
     )
     foot_r = shank_r.add("body", name="foot_r", pos=[0, 0, -shank.length_m])
     hinge(foot_r, "right", "ankle_r", _FLEXION_AXIS["right"]["ankle"], "ankle")
-    foot_r.add(
-        "inertial",
-        pos=[foot_len / 2 - heel, 0, -ankle_h / 2],
-        mass=foot.mass_kg,
-        diaginertia=[foot.transverse_inertia_kgm2] * 3,
-    )
-    foot_r.add(
-        "geom",
-        name="foot_r_geom",
-        type="box",
-        size=[foot_len / 2, 0.045, ankle_h / 2],
-        pos=[foot_len / 2 - heel, 0, -ankle_h / 2],
-        rgba=skin,
-        contype=0,
-        conaffinity=0,
-        mass=0,
-    )
+    _foot(foot_r, "r", foot, foot_len, heel, -ankle_h, skin)
 
     # Seat contacts: one sphere under each hip, on the thigh. Only they touch the seat.
     contact_r = float(geo["seat_contact_radius_m"])
