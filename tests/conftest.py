@@ -51,3 +51,14 @@ def constant_reference(q3, duration_s=2.0, dt_s=0.001):
     t = np.arange(n) * dt_s
     q = np.tile(np.asarray(q3, dtype=float), (n, 1))
     return Reference(t, q, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, dtype=int))
+
+
+@pytest.fixture()
+def one_torch_thread():
+    """Run a test with one torch thread (restored after it)."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)

@@ -28,14 +28,8 @@ from sts_repro.rl.training import make_replay_buffer, random_transitions
 
 from .conftest import CONF_DIR
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+# Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits.
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 N, OBS, ACT = 3, 6, 3

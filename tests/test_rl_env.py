@@ -20,14 +20,8 @@ from sts_repro.rl.env import (
 
 from .conftest import CONF_DIR
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+# Tests share 2 cores with other work: one torch thread avoids OpenMP spin-waits.
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 DURATION_S = 0.4  # 20 agent steps
