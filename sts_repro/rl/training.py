@@ -567,7 +567,6 @@ def _train(cfg: Mapping[str, Any], settings: TrainSettings) -> dict[str, Any]:
 
     td3_cfg = cfg["td3"]
     out_dir = settings.out_dir
-    out_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(settings.seed)
     fingerprint = config_fingerprint(cfg)
 
@@ -579,6 +578,8 @@ def _train(cfg: Mapping[str, Any], settings: TrainSettings) -> dict[str, Any]:
     if updates_per_step < 0:
         raise TrainingError(f"td3.updates_per_step={updates_per_step} must be >= 0")
     buffer = make_replay_buffer(int(td3_cfg["buffer_size"]), batch_size)
+    # Only once the config has been validated: a refused run leaves no empty seed folder.
+    out_dir.mkdir(parents=True, exist_ok=True)
     max_steps = (
         env.max_steps
         if settings.max_episode_steps is None
