@@ -4,13 +4,12 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco's GL backend
 
-from dataclasses import dataclass  # noqa: E402
-
 import av  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from sts_repro.evaluation.rollout import Rollout  # noqa: E402
 from sts_repro.logging import video as video_mod  # noqa: E402
 from sts_repro.logging.video import (  # noqa: E402
     RenderBackendError,
@@ -48,29 +47,13 @@ CHAIN_XML = """
 """
 
 
-@dataclass
-class FakeRollout:
-    """The fields of sts_repro.evaluation.rollout.Rollout the logging code reads."""
-
-    controller: str
-    t: np.ndarray
-    q: np.ndarray
-    q_ref: np.ndarray
-    torque: np.ndarray
-    qpos: np.ndarray
-    phase: np.ndarray
-    gain_scale: np.ndarray | None
-    diverged: bool
-    diverged_time_s: float | None
-
-
 def chain_model() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(CHAIN_XML)
 
 
 def fake_rollout(
     controller="pid", duration_s=2.0, *, gains=False, diverged_time_s=None, seed=0
-) -> FakeRollout:
+) -> Rollout:
     """A 1 kHz rise: reference angles sweep, the measured ones lag with noise."""
     rng = np.random.default_rng(seed)
     t = np.arange(round(duration_s * 1000) + 1) / 1000.0
@@ -81,7 +64,7 @@ def fake_rollout(
     qpos = np.stack([q[:, 0, 2], q[:, 0, 1], q[:, 0, 0]], axis=1)  # ankle, knee, hip
     phase = np.minimum((s * 5).astype(int), 4)
     gain_scale = 1.0 + 0.1 * rng.standard_normal((t.size, 3, 3)) if gains else None
-    return FakeRollout(
+    return Rollout(
         controller=controller,
         t=t,
         q=q,
