@@ -51,9 +51,9 @@ def read_policy_meta(path: str | Path) -> dict[str, Any]:
     return meta
 
 
-def expected_actor_shapes(meta: Mapping[str, Any]) -> dict[str, torch.Size]:
-    """Key -> shape of the actor state dict that ``meta`` describes."""
-    actor = make_actor(
+def actor_from_meta(meta: Mapping[str, Any]):
+    """A freshly initialised actor of the architecture ``meta`` (``policy.json``) describes."""
+    return make_actor(
         N_AGENTS,
         OBS_DIM,
         ACTION_DIM,
@@ -61,7 +61,11 @@ def expected_actor_shapes(meta: Mapping[str, Any]) -> dict[str, torch.Size]:
         str(meta["activation"]),
         str(meta["network"]),
     )
-    return {k: v.shape for k, v in actor.state_dict().items()}
+
+
+def expected_actor_shapes(meta: Mapping[str, Any]) -> dict[str, torch.Size]:
+    """Key -> shape of the actor state dict that ``meta`` describes."""
+    return {k: v.shape for k, v in actor_from_meta(meta).state_dict().items()}
 
 
 def load_actor_state(
@@ -137,14 +141,7 @@ class GainSchedulePolicy:
     def from_state_dict(
         cls, state: Mapping[str, torch.Tensor], meta: Mapping[str, Any]
     ) -> GainSchedulePolicy:
-        actor = make_actor(
-            N_AGENTS,
-            OBS_DIM,
-            ACTION_DIM,
-            list(meta["actor_hidden"]),
-            str(meta["activation"]),
-            str(meta["network"]),
-        )
+        actor = actor_from_meta(meta)
         actor.load_state_dict(state, strict=True)
         layers = [(w.numpy(), b.numpy()) for w, b in network_layers(actor.module[0])]
         return cls(layers, str(meta["activation"]))
