@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
@@ -29,6 +30,34 @@ from sts_repro.reference.trajectory import Reference
 _BAD_QACC = mujoco.mjtWarning.mjWARN_BADQACC
 DIVERGENCE_CHECK_TICKS = 10
 """Ticks between divergence checks of the closed loop (10 ms at 1 kHz)."""
+
+
+@numba.njit(cache=True)
+def _symmetric_dynamics(
+    mass_matrix: np.ndarray,
+    bias: np.ndarray,
+    passive: np.ndarray,
+    dof_index: np.ndarray,
+    inertia: np.ndarray,
+    bias_torque: np.ndarray,
+) -> None:
+    """Per-side ``(M_s / 2, b_s / 2)`` of :meth:`SitToStandPhysics.closed_loop_dynamics`
+    into ``(inertia, bias_torque)``.
+
+    ``M_s = P^T M P`` and ``b_s = P^T (qfrc_bias - qfrc_passive)`` with ``P`` the 0/1 map
+    from a symmetric joint motion to the dofs ``dof_index`` (2 sides x 3 joints) of both
+    legs: entry ``(i, j)`` sums the four entries of ``M`` between the two legs' dofs of
+    joint types ``i`` and ``j``.
+    """
+    inertia[...] = 0.0
+    bias_torque[...] = 0.0
+    for i in range(3):
+        for side in range(2):
+            row = dof_index[side, i]
+            bias_torque[i] += 0.5 * (bias[row] - passive[row])
+            for j in range(3):
+                for other in range(2):
+                    inertia[i, j] += 0.5 * mass_matrix[row, dof_index[other, j]]
 
 
 class SitToStandPhysics(dm_mujoco.Physics):
@@ -61,26 +90,7 @@ class SitToStandPhysics(dm_mujoco.Physics):
         self._seat_geom = m.name2id("seat", "geom")
         self._foot_r_body = m.name2id("foot_r", "body")
         self._foot_r_site = self._standing_foot_position()
-        # Symmetric motion: both legs' hinges of a type move together, hip rotation still.
-        self._symmetric_map = np.zeros((m.nv, 3))
-        for side in range(2):
-            for joint in range(3):
-                self._symmetric_map[self.dof_index[side, joint], joint] = 1.0
-        # closed_loop_dynamics as one matrix-vector product (it runs every tick under SMC):
-        # [vec(M_s^T); b_s] = T [vec(M); qfrc_bias; qfrc_passive] with
-        # T = 1/2 [P^T (x) P^T, 0, 0; 0, P^T, -P^T] (Kronecker product, row-major vec; the
-        # first block's rows permuted to give M_s^T, so [M_s^T; b_s] is a (4, 3) matrix).
-        nv, p = m.nv, self._symmetric_map
-        self._dynamics_input = np.zeros(nv * nv + 2 * nv)
-        self._mass_matrix = self._dynamics_input[: nv * nv].reshape(nv, nv)
-        self._bias_in = self._dynamics_input[nv * nv : nv * nv + nv]
-        self._passive_in = self._dynamics_input[nv * nv + nv :]
-        transpose = [3 * j + i for i in range(3) for j in range(3)]
-        self._dynamics_map = np.zeros((12, nv * nv + 2 * nv))
-        self._dynamics_map[:9, : nv * nv] = 0.5 * np.kron(p.T, p.T)[transpose]
-        self._dynamics_map[9:, nv * nv : nv * nv + nv] = 0.5 * p.T
-        self._dynamics_map[9:, nv * nv + nv :] = -0.5 * p.T
-        self._acceleration_aug = np.ones((2, 4))  # [a_s, 1] per side
+        self._mass_matrix = np.zeros((m.nv, m.nv))
         self._views_of = None
         self._contact_force = np.zeros(6)
         foot_geom = m.name2id("foot_l_geom", "geom")
@@ -167,34 +177,20 @@ class SitToStandPhysics(dm_mujoco.Physics):
         -------
         M : (3, 3) kg m^2, b : (3,) Nm.
         """
-        rows = self._dynamics_rows()
-        return rows[:3].T, rows[3]
-
-    def closed_loop_torque(self, acceleration: np.ndarray) -> np.ndarray:
-        """Per-side torque that the model of :meth:`closed_loop_dynamics` needs for the
-        per-side symmetric accelerations ``acceleration`` ``(2, 3)`` rad/s^2, Nm ``(2, 3)``:
-
-        .. math:: \\tau_s = M a_s + b \\quad (s = \\text{right, left})
-
-        computed as one product ``[a_s, 1] [M^T; b]`` (SMC's equivalent control, every tick).
-        """
-        aug = self._acceleration_aug
-        aug[:, :3] = acceleration
-        return np.dot(aug, self._dynamics_rows())
-
-    def _dynamics_rows(self) -> np.ndarray:
-        """``(4, 3)`` ``[M_s^T; b_s]`` at the current state (see closed_loop_dynamics)."""
         data = self.data
         if data is not self._views_of:
-            # Raw MuJoCo handles and array views, refreshed if the physics swaps its data.
+            # Raw MuJoCo handles and array views (each MjData attribute access builds a new
+            # view), refreshed if the physics swaps its data.
             raw = data.ptr
             self._views_of = data
             self._raw = (self.model.ptr, raw, raw.qfrc_bias, raw.qfrc_passive)
         m, d, qfrc_bias, qfrc_passive = self._raw
         mujoco.mj_fullM(m, d, self._mass_matrix)
-        self._bias_in[...] = qfrc_bias
-        self._passive_in[...] = qfrc_passive
-        return np.dot(self._dynamics_map, self._dynamics_input).reshape(4, 3)
+        inertia, bias = np.empty((3, 3)), np.empty(3)
+        _symmetric_dynamics(
+            self._mass_matrix, qfrc_bias, qfrc_passive, self.dof_index, inertia, bias
+        )
+        return inertia, bias
 
     def step(self, nstep: int = 1) -> None:
         """Advance ``nstep`` physics ticks, through the closed loop when one is attached."""
@@ -306,13 +302,9 @@ class ClosedLoop:
             d.qfrc_applied,
             d.warning[_BAD_QACC],
         )
-        # The measured (2, 3) joint angles and velocities, refilled every tick from
-        # per-side slices of qpos/qvel (cheaper than fancy indexing inside the loop).
+        # The measured (2, 3) joint angles and velocities, refilled every tick.
         self._q = np.empty((2, 3))
         self._qd = np.empty((2, 3))
-        rows_q = _row_copies(self._q, d.qpos, self._qpos_index)
-        rows_qd = _row_copies(self._qd, d.qvel, self._dof_index)
-        self._gather = None if rows_q is None or rows_qd is None else rows_q + rows_qd
         if disturbance is not None:
             sides = [SIDES.index(s) for s in disturbance.sides]
             self._disturbance_dofs = physics.dof_index[sides, JOINTS.index(disturbance.joint)]
@@ -377,19 +369,10 @@ class ClosedLoop:
         else:
             on_tick = off_tick = -1
         k = start = self.tick
-        q, qd, sliced = self._q, self._qd, self._gather is not None
-        if sliced:
-            (q0, qpos0), (q1, qpos1), (qd0, qvel0), (qd1, qvel1) = self._gather
+        q, qd = self._q, self._qd
         for k in range(start, min(start + n_ticks, self.n_ticks)):
             step1(m, d)
-            if sliced:
-                q0[...] = qpos0
-                q1[...] = qpos1
-                qd0[...] = qvel0
-                qd1[...] = qvel1
-            else:
-                q[...] = qpos[qpos_index]
-                qd[...] = qvel[dof_index]
+            _gather_joint_state(qpos, qvel, qpos_index, dof_index, q, qd)
             if k % check_every == 0 and not (
                 max_reduce(np.abs(q - ref_q[k]), axis=None) <= bound
                 and bad_qacc.number == bad_qacc_count
@@ -429,20 +412,21 @@ class ClosedLoop:
         }
 
 
-def _row_copies(
-    dst: np.ndarray, src: np.ndarray, index: np.ndarray
-) -> list[tuple[np.ndarray, np.ndarray]] | None:
-    """``[(dst[i], src view), ...]`` when every row of ``index`` is an evenly spaced run
-    of addresses (a slice of ``src``), else ``None``: copying the rows then equals
-    ``dst[...] = src[index]``."""
-    pairs = []
-    for row, idx in zip(dst, index, strict=True):
-        step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
-        if step == 0 or np.any(np.diff(idx) != step):
-            return None
-        stop = int(idx[-1]) + step
-        pairs.append((row, src[int(idx[0]) : (stop if stop >= 0 else None) : step]))
-    return pairs
+@numba.njit(cache=True)
+def _gather_joint_state(
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    qpos_index: np.ndarray,
+    dof_index: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+) -> None:
+    """``q[...] = qpos[qpos_index]`` and ``qd[...] = qvel[dof_index]`` without the
+    temporaries of fancy indexing (every tick)."""
+    for side in range(2):
+        for joint in range(3):
+            q[side, joint] = qpos[qpos_index[side, joint]]
+            qd[side, joint] = qvel[dof_index[side, joint]]
 
 
 class SitToStand(base.Task):

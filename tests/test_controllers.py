@@ -253,6 +253,29 @@ def test_smc_equivalent_control_cancels_the_model():
     np.testing.assert_allclose(u, np.broadcast_to(m @ qdd_ref + b, (2, 3)))
 
 
+def test_smc_matches_a_direct_transcription_of_the_law():
+    # Off the surface, some joints inside the boundary layer and some saturated.
+    plant = ToyPlant()
+    ctrl = build_controller(load("smc"), plant)
+    lam, k, phi = ctrl.lam, ctrl.k, ctrl.phi
+    plant.q[:] = [0.5, 0.9, 0.1]
+    q_ref, qd_ref, qdd_ref = np.array([0.5, 0.9, 0.1]), np.zeros(3), np.array([1.0, -2.0, 0.5])
+    # s/Phi of -0.2, 0.5, 0.1 on the right (inside the layer), 3, -2, 4 on the left.
+    layer_rad = phi / DEG
+    q = np.tile(q_ref + 0.1 * layer_rad / lam, (2, 1))
+    qd = qd_ref + layer_rad * np.array([[-0.3, 0.4, 0.0], [2.9, -2.1, 3.9]])
+    u = ctrl.torque(0.0, q, qd, q_ref, qd_ref, qdd_ref)
+    m, b = plant.closed_loop_dynamics()
+    saturated = 0
+    for s in range(2):
+        de = qd[s] - qd_ref
+        s_over_phi = DEG * (de + lam * (q[s] - q_ref)) / phi
+        saturated += int(np.sum(np.abs(s_over_phi) > 1.0))
+        u_eq = m @ (qdd_ref - lam * de) + b
+        np.testing.assert_allclose(u[s], u_eq - k * np.clip(s_over_phi, -1, 1), rtol=1e-12)
+    assert saturated == 3  # both branches of sat() took part
+
+
 # -- PID ---------------------------------------------------------------------------------
 
 
@@ -295,6 +318,31 @@ def test_pid_anti_windup_recovers_after_error_sign_change():
     assert recover_clamped < 0.5
     # The same PID without anti-windup takes seconds to unwind: the test can fail.
     assert recover_plain > 2.0
+
+
+@pytest.mark.parametrize("anti_windup", ["clamping", "none"])
+def test_pid_matches_a_direct_transcription_of_the_law(anti_windup):
+    # Three ticks: some joints saturate with the error pushing out (the clamped integrator
+    # holds there), the others integrate.
+    plant = ToyPlant(limits_nm=(20.0, 20.0, 20.0))
+    params = dict(load("pid"))
+    params["anti_windup"] = anti_windup
+    ctrl = build_controller(params, plant)
+    rng = np.random.default_rng(7)
+    integral = np.zeros((2, 3))
+    held = 0
+    for tick in range(3):
+        q, qd = rng.normal(0.0, 0.05, (2, 3)), rng.normal(0.0, 0.1, (2, 3))
+        q_ref, qd_ref = rng.normal(0.0, 0.05, 3), rng.normal(0.0, 0.1, 3)
+        u = ctrl.torque(tick * DT, q, qd, q_ref, qd_ref, np.zeros(3))
+        e, de = DEG * (q_ref - q), DEG * (qd_ref - qd)
+        expected = ctrl.kp * e + ctrl.ki * integral + ctrl.kd * de
+        np.testing.assert_allclose(u, expected, rtol=1e-12)
+        hold = (np.sign(e) * expected >= ctrl.torque_limits_nm) & (anti_windup == "clamping")
+        held += int(hold.sum())
+        integral = np.where(hold, integral, integral + e * DT)
+        np.testing.assert_allclose(DEG * ctrl.integral, integral, rtol=1e-12)
+    assert held > 0 if anti_windup == "clamping" else held == 0
 
 
 # -- RBF-MFAC ----------------------------------------------------------------------------

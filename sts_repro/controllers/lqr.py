@@ -36,6 +36,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 from scipy import linalg
 
@@ -159,14 +160,8 @@ class LQR:
         self.design_inertia_kgm2 = (
             None if design_inertia_kgm2 is None else np.asarray(design_inertia_kgm2, float)
         )
-        # Fold the unit conversion into the gains: u = -(Ke c e_rad + Kde c de_rad).
-        # Stored at the (2, 3) shape they meet: a ufunc on arrays this small costs about
-        # twice as much when it broadcasts a (3,) operand.
-        shape = (2, 3)
-        self._k_e = np.ascontiguousarray(np.broadcast_to(-self._scale * self.gains[:, 0], shape))
-        self._k_de = np.ascontiguousarray(np.broadcast_to(-self._scale * self.gains[:, 1], shape))
-        self._ref = np.empty(shape)
-        self._tmp = np.empty(shape)
+        # The unit folds into the gains: u = -(c K_e) e_rad - (c K_de) de_rad.
+        self._gains_rad = self._scale * self.gains
 
     @classmethod
     def from_config(cls, params: Mapping[str, Any], physics: Any) -> LQR:
@@ -234,12 +229,23 @@ class LQR:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the ``(2, 3)`` LQR torque in Nm."""
-        tmp, ref = self._tmp, self._ref
-        ref[...] = q_ref
-        np.subtract(q, ref, out=tmp)
-        u = np.multiply(self._k_e, tmp)
-        ref[...] = qd_ref
-        np.subtract(qd, ref, out=tmp)
-        tmp *= self._k_de
-        u += tmp
-        return u
+        torque = np.empty((2, 3))
+        _lqr_law(q, qd, q_ref, qd_ref, self._gains_rad, torque)
+        return torque
+
+
+@numba.njit(cache=True)
+def _lqr_law(
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_ref: np.ndarray,
+    qd_ref: np.ndarray,
+    gains: np.ndarray,
+    torque: np.ndarray,
+) -> None:
+    """``torque = -K_e e - K_de de`` in radians, ``gains`` ``(3, 2)`` ``[c K_e, c K_de]``."""
+    for side in range(2):
+        for joint in range(3):
+            e = q[side, joint] - q_ref[joint]
+            de = qd[side, joint] - qd_ref[joint]
+            torque[side, joint] = -gains[joint, 0] * e - gains[joint, 1] * de

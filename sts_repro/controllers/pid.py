@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 
 from sts_repro.controllers import (
@@ -79,31 +80,19 @@ class PID:
         self.kd = np.asarray(kd, dtype=float).reshape(3)
         self.torque_limits_nm = np.asarray(torque_limits_nm, dtype=float).reshape(3)
         self._clamp = anti_windup == "clamping"
-        # The loop works in radians; the unit conversion is folded into the gains, and
-        # every constant is stored at the (2, 3) shape it meets: a numpy ufunc on arrays this
-        # small costs about twice as much when it broadcasts a (3,) gain or a Python scalar.
-        shape = (2, 3)
-
-        def full(x: np.ndarray) -> np.ndarray:
-            return np.ascontiguousarray(np.broadcast_to(x, shape))
-
-        # The integrator sums the error (rad) and dt rides in the gain: K_i int e dt is
-        # (K_i dt) sum e. The law's signals are stacked z = [e, sum e, de] so that the torque
-        # is one dot product with the gain stack [K_p, K_i dt, K_d].
+        # The law runs in radians with the unit folded into the gains, and the integrator
+        # sums the error (K_i int e dt = (K_i dt) sum e): per joint type the columns
+        # [c K_p, c K_i dt, c K_d, torque limit] of the table the compiled law reads.
         self._gains = np.stack(
             [
-                full(self._scale * self.kp),
-                full(self._scale * self.ki * self.dt_s),
-                full(self._scale * self.kd),
-            ]
+                self._scale * self.kp,
+                self._scale * self.ki * self.dt_s,
+                self._scale * self.kd,
+                self.torque_limits_nm,
+            ],
+            axis=1,
         )
-        self._limits = full(self.torque_limits_nm)
-        self._z = np.zeros((3, *shape))
-        self._e, self._error_sum, self._ed = self._z
-        self._ref = np.empty(shape)
-        self._ref_d = np.empty(shape)
-        self._tmp = np.empty(shape)
-        self._keep = np.empty(shape, dtype=bool)
+        self._error_sum = np.zeros((2, 3))  # rad
 
     @property
     def integral(self) -> np.ndarray:
@@ -143,20 +132,36 @@ class PID:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the unsaturated ``(2, 3)`` PID torque in Nm and advance the integrator."""
-        e, ed, tmp, ref, ref_d = self._e, self._ed, self._tmp, self._ref, self._ref_d
-        ref[...] = q_ref
-        ref_d[...] = qd_ref
-        np.subtract(ref, q, out=e)
-        np.subtract(ref_d, qd, out=ed)
-        # u = K_p e + (K_i dt) sum e + K_d de
-        u = np.vecdot(self._gains, self._z, axis=0)
-        if self._clamp:
-            # Integrate only where not (|u| >= limit and e pushing u further out), i.e. where
-            # sign(e) u < limit (exact: sign(e) is -1, 0 or 1; e = 0 adds nothing anyway).
-            np.sign(e, out=tmp)
-            tmp *= u
-            np.less(tmp, self._limits, out=self._keep)
-            np.add(self._error_sum, e, out=self._error_sum, where=self._keep)
-        else:
-            self._error_sum += e
-        return u
+        torque = np.empty((2, 3))
+        _pid_law(q, qd, q_ref, qd_ref, self._gains, self._clamp, self._error_sum, torque)
+        return torque
+
+
+@numba.njit(cache=True)
+def _pid_law(
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_ref: np.ndarray,
+    qd_ref: np.ndarray,
+    gains: np.ndarray,
+    clamp: bool,
+    error_sum: np.ndarray,
+    torque: np.ndarray,
+) -> None:
+    """The PID law of one tick into ``torque``; advances ``error_sum`` (rad) in place.
+
+    ``gains`` is ``(3, 4)``: per joint type ``[c K_p, c K_i dt, c K_d, tau_max]``. The
+    integrator holds where ``|u| >= tau_max`` and ``e`` pushes ``u`` further out
+    (conditional integration). The caller allocates ``torque``: an array made in
+    compiled code costs more to return than the law costs to compute.
+    """
+    for side in range(2):
+        for joint in range(3):
+            e = q_ref[joint] - q[side, joint]
+            de = qd_ref[joint] - qd[side, joint]
+            kp, ki_dt, kd, limit = gains[joint]
+            u = kp * e + ki_dt * error_sum[side, joint] + kd * de
+            torque[side, joint] = u
+            saturated = (e > 0.0 and u >= limit) or (e < 0.0 and u <= -limit)
+            if not (clamp and saturated):
+                error_sum[side, joint] += e

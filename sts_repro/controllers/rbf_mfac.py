@@ -58,6 +58,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 
 from sts_repro.controllers import (
@@ -166,9 +167,8 @@ class RBFMFAC:
 
     Attributes
     ----------
-    weights : (2, 3, 5) current ``W``.
-    e1, e2, f_hat, h_sq : (2, 3) last tick's ``e1``, ``e2``, ``F_hat`` (``error_unit``)
-        and ``||h||^2``.
+    weights : (2, 3, 5) current ``W``, ``error_unit``/s^2.
+    k1, k2, k_r : (3,) the gains in force (nominal times the gain scale).
     gain_scale : (3, 3) current scale, rows joints, columns ``[k1, k2, K_r]``.
     """
 
@@ -214,86 +214,42 @@ class RBFMFAC:
             rng.normal(0.0, float(init_weight_std), size=(3, N_NEURONS)), (2, 3, N_NEURONS)
         ).copy()
 
-        # The loop runs in radians. Every term of a*tau is linear in the unit, so working in
-        # ``error_unit`` is the same law with a/c in place of a and W/c in place of W.
-        self._gain_out = self._c / self.a  # Nm per rad/s^2
-        # ||c x - c C||^2 / (2 sigma^2) with x, C in rad: fold the input unit into the width.
+        # The law runs in radians. Every term of a tau is linear in the unit, so working in
+        # ``error_unit`` is the same law with a/c in place of a and W/c in place of W; the
+        # input unit folds into the width: ||c x - c C||^2 / (2 sigma^2) with x, C in rad.
+        # Per joint type the columns of the table the compiled law reads:
+        # [c/a, k1, k2, K_r, dt lambda_A, 1 - dt eta, tau_max].
+        self._centres_rad = np.ascontiguousarray(centres)
         self._neg_inv_2s2 = -0.5 * (self._cx / self.width) ** 2
-
-        # Hot path: every constant is stored at the full shape it meets, because a numpy
-        # ufunc on these tiny arrays costs about twice as much when it broadcasts a (3,)
-        # gain or a Python scalar as when the shapes already match.
-        shape, neurons = (2, 3), (2, 3, N_NEURONS)
-        self._neg_width = np.full(neurons, self._neg_inv_2s2)
-        self._decay = np.ascontiguousarray(
-            np.broadcast_to((1.0 - self.dt_s * self.eta)[:, None], neurons)
+        self._law = np.stack(
+            [
+                self._c / self.a,
+                self.k1_nominal,
+                self.k2_nominal,
+                self.k_r_nominal,
+                self.dt_s * self.lambda_a,
+                1.0 - self.dt_s * self.eta,
+                self.torque_limits_nm,
+            ],
+            axis=1,
         )
-        self._adapt = np.ascontiguousarray(np.broadcast_to(self.dt_s * self.lambda_a, shape))
-        self._lim = np.ascontiguousarray(np.broadcast_to(self.torque_limits_nm, shape))
-        self._neg_lim = -self._lim
-        # RBF inputs x = [q, qd, q_d, qd_d] (rad), component-first, and the centres tiled
-        # over the sides: (4, 2, 3, 5).
-        self._x = np.empty((N_INPUTS, *shape))
-        self._xs = tuple(self._x[k] for k in range(N_INPUTS))
-        self._x_state, self._x_ref = self._x[:2], self._x[2:]  # [q, qd], [q_d, qd_d]
-        self._xv = self._x[..., None]
-        self._centres_t = np.ascontiguousarray(
-            np.broadcast_to(centres.transpose(2, 0, 1)[:, None], (N_INPUTS, *neurons))
-        )
-        self._d = np.empty((N_INPUTS, *neurons))
-        # Weights W and activations h side by side, so that one dot product over the
-        # neurons gives both F_hat = W^T h and ||h||^2 = h^T h.
-        self._wh_pair = np.empty((2, *neurons))
-        self._w = self._wh_pair[0]  # weights of F in rad/s^2
-        self._h = self._wh_pair[1]
-        self._wh = np.empty(neurons)
-        # The law's signals, stacked so that the torque is one dot product with a
-        # coefficient stack (see _apply_gain_scale):
-        #   z = [e1, de1, ||h||^2 e2, F_hat, ||h||^2, qdd_d]  (rad, rad/s, rad/s^2)
-        self._z = np.zeros((6, *shape))
-        self._e1, self._de1, self._robust, self._f, self.h_sq, self._qdd = self._z
-        self._fh = self._z[3:5]
-        self._errors = self._z[:2]
-        self._coef = np.zeros((6, *shape))
-        self._e2 = np.zeros(shape)
-        self._tmp = np.empty(shape)
-        self._tmp_v = self._tmp[..., None]
-
-        np.divide(self._w0, self._c, out=self._w)
+        self._w = self._w0 / self._c  # W in rad/s^2
         self.gain_scale = np.ones((3, 3))
-        # Gains as rows [k1; k2; K_r] (3 gains x 3 joints), scaled together; k1, k2, k_r
-        # are views of those rows.
-        self._k_nominal = np.stack([self.k1_nominal, self.k2_nominal, self.k_r_nominal])
-        self._k = self._k_nominal.copy()
-        self.k1, self.k2, self.k_r = self._k
-        self._k1 = np.empty(shape)
-        # Per joint type [1 + k1 k2; k2 +/- k1; K_r], and -c/a to scale them into coef.
-        self._k_law = np.empty((3, 3))
-        self._k_e1, self._k_de1, self._k_law_r = self._k_law
-        self._k_law_v = self._k_law[:, None, :]
-        self._ones = np.ones(3)
-        self._neg_gain_out = -self._gain_out
-        self._coef[3] = -self._gain_out
-        self._coef[5] = self._gain_out
-        self._coef_gains = self._coef[:3]
-        self._scale_t = self.gain_scale.T
-        self._apply_gain_scale()
-
-    # -- last tick's signals, in error_unit -------------------------------------------
-    @property
-    def e1(self) -> np.ndarray:
-        """(2, 3) ``e1 = q - q_d`` of the last tick, ``error_unit``."""
-        return self._c * self._e1
 
     @property
-    def e2(self) -> np.ndarray:
-        """(2, 3) ``e2 = qd - beta`` of the last tick, ``error_unit``/s."""
-        return self._c * self._e2
+    def k1(self) -> np.ndarray:
+        """(3,) ``k1`` in force (nominal times the gain scale), 1/s."""
+        return self.k1_nominal * self.gain_scale[:, 0]
 
     @property
-    def f_hat(self) -> np.ndarray:
-        """(2, 3) RBF estimate of ``F`` of the last tick, ``error_unit``/s^2."""
-        return self._c * self._f
+    def k2(self) -> np.ndarray:
+        """(3,) ``k2`` in force, 1/s."""
+        return self.k2_nominal * self.gain_scale[:, 1]
+
+    @property
+    def k_r(self) -> np.ndarray:
+        """(3,) ``K_r`` in force."""
+        return self.k_r_nominal * self.gain_scale[:, 2]
 
     @property
     def weights(self) -> np.ndarray:
@@ -364,44 +320,19 @@ class RBFMFAC:
         s = np.asarray(scale, dtype=float)
         if s.shape != (3, 3):
             raise ValueError(f"gain scale must be shaped (3 joints, 3 gains), got {s.shape}")
-        values = s.ravel().tolist()
-        if values == self._scale_values:  # called every agent step, often unchanged
-            return
         lo, hi = GAIN_SCALE_RANGE
         # NaN fails the comparison too.
-        if not all(lo - 1e-9 <= x <= hi + 1e-9 for x in values):
+        if not np.all((s >= lo - 1e-9) & (s <= hi + 1e-9)):
             raise ValueError(
                 f"gain scale must lie in [{lo}, {hi}], got {s.min():.6g}..{s.max():.6g}"
             )
         self.gain_scale[...] = s
-        self._apply_gain_scale()
-
-    def _apply_gain_scale(self) -> None:
-        self._scale_values = self.gain_scale.ravel().tolist()
-        k1, k2, k_e1, k_de1 = self.k1, self.k2, self._k_e1, self._k_de1
-        np.multiply(self._k_nominal, self._scale_t, out=self._k)  # rows k1, k2, K_r
-        # With e2 = de1 + k1 e1: -(+)k1 de1 - e1 - k2 e2 = -(1 + k1 k2) e1 - (k2 +(-) k1) de1.
-        np.multiply(k1, k2, out=k_e1)
-        k_e1 += self._ones
-        if self.printed_sign:
-            np.subtract(k2, k1, out=k_de1)
-        else:
-            np.add(k2, k1, out=k_de1)
-        self._k_law_r[...] = self.k_r
-        self._k1[...] = k1
-        # tau = (c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2]
-        #     = coef . z  with z = [e1, de1, ||h||^2 e2, F_hat, ||h||^2, qdd_d]; the rows of
-        # coef that depend on the gains are the first three (the rest is set once).
-        np.multiply(self._k_law_v, self._neg_gain_out, out=self._coef_gains)
 
     # -- Controller protocol -----------------------------------------------------------
     def reset(self) -> None:
         """Restore the initial weights and unit gain scale."""
         np.divide(self._w0, self._c, out=self._w)
         self.gain_scale.fill(1.0)
-        self._apply_gain_scale()
-        self._z.fill(0.0)
-        self._e2.fill(0.0)
 
     def torque(
         self,
@@ -413,36 +344,76 @@ class RBFMFAC:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the saturated ``(2, 3)`` torque in Nm and advance the weights one tick."""
-        x0, x1, x2, x3 = self._xs
-        x0[...] = q
-        x1[...] = qd
-        x2[...] = q_ref
-        x3[...] = qd_ref
-        self._qdd[...] = qdd_ref
-        e1, de1, e2 = self._e1, self._de1, self._e2
-        np.subtract(self._x_state, self._x_ref, out=self._errors)  # [e1, de1]
-        np.multiply(self._k1, e1, out=e2)
-        e2 += de1  # e2 = qd - beta = de1 + k1 e1
+        torque = np.empty((2, 3))
+        _rbf_mfac_law(
+            q,
+            qd,
+            q_ref,
+            qd_ref,
+            qdd_ref,
+            self._law,
+            self.gain_scale,
+            self.printed_sign,
+            self._centres_rad,
+            self._neg_inv_2s2,
+            self._w,
+            torque,
+        )
+        return torque
 
-        # RBF activations h (2, 3, 5) of x (rbf_input_unit via the width).
-        d, h = self._d, self._h
-        np.subtract(self._xv, self._centres_t, out=d)
-        np.vecdot(d, d, axis=0, out=h)
-        h *= self._neg_width
-        np.exp(h, out=h)
-        # [F_hat, ||h||^2] = [W, h] . h over the neurons; then the robust term's signal.
-        np.vecdot(self._wh_pair, h, out=self._fh)
-        np.multiply(self.h_sq, e2, out=self._robust)
 
-        # tau = sat((c/a) [qdd_d - F_hat - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2])
-        u = np.vecdot(self._coef, self._z, axis=0)
-        np.minimum(u, self._lim, out=u)
-        np.maximum(u, self._neg_lim, out=u)
+@numba.njit(cache=True)
+def _rbf_mfac_law(
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_ref: np.ndarray,
+    qd_ref: np.ndarray,
+    qdd_ref: np.ndarray,
+    law: np.ndarray,
+    gain_scale: np.ndarray,
+    printed_sign: bool,
+    centres: np.ndarray,
+    neg_inv_2s2: float,
+    weights: np.ndarray,
+    torque: np.ndarray,
+) -> None:
+    """The RBF-MFAC law of one tick in radians into ``torque``; advances ``weights``
+    (rad/s^2) in place.
 
-        # W <- W + dt (lambda_A e2 h - eta W)
-        w, wh, tmp = self._w, self._wh, self._tmp
-        w *= self._decay
-        np.multiply(e2, self._adapt, out=tmp)
-        np.multiply(h, self._tmp_v, out=wh)
-        w += wh
-        return u
+    ``law`` is ``(3, 7)``: per joint type ``[c/a, k1, k2, K_r, dt lambda_A, 1 - dt eta,
+    tau_max]`` with the nominal ``k1, k2, K_r``, which ``gain_scale`` (3, 3) multiplies.
+    ``centres`` is ``(3, 5, 4)`` in rad, and ``h_r = exp(neg_inv_2s2 ||x - C_r||^2)``.
+    With ``e2 = de1 + k1 e1``:
+
+    ``tau = sat((c/a) [qdd_d - W^T h - (1 + k1 k2) e1 - (k2 +/- k1) de1 - K_r ||h||^2 e2])``
+
+    then ``W <- (1 - dt eta) W + dt lambda_A e2 h`` (forward Euler).
+    """
+    h = np.empty(centres.shape[1])
+    for side in range(2):
+        for joint in range(3):
+            gain_out, k1, k2, k_r, adapt, decay, limit = law[joint]
+            k1 *= gain_scale[joint, 0]
+            k2 *= gain_scale[joint, 1]
+            k_r *= gain_scale[joint, 2]
+            x = (q[side, joint], qd[side, joint], q_ref[joint], qd_ref[joint])
+            e1 = x[0] - x[2]
+            de1 = x[1] - x[3]
+            e2 = de1 + k1 * e1
+            f_hat = 0.0
+            h_sq = 0.0
+            for r in range(h.size):
+                distance_sq = 0.0
+                for i in range(4):
+                    d = x[i] - centres[joint, r, i]
+                    distance_sq += d * d
+                h[r] = np.exp(neg_inv_2s2 * distance_sq)
+                f_hat += weights[side, joint, r] * h[r]
+                h_sq += h[r] * h[r]
+            rate_gain = k2 - k1 if printed_sign else k2 + k1
+            u = gain_out * (
+                qdd_ref[joint] - f_hat - (1.0 + k1 * k2) * e1 - rate_gain * de1 - k_r * h_sq * e2
+            )
+            torque[side, joint] = min(max(u, -limit), limit)
+            for r in range(h.size):
+                weights[side, joint, r] = decay * weights[side, joint, r] + adapt * e2 * h[r]

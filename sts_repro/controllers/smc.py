@@ -36,6 +36,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numba
 import numpy as np
 
 from sts_repro.controllers import (
@@ -76,30 +77,10 @@ class SMC:
         self.lam = np.asarray(lam, dtype=float).reshape(3)
         self.k = np.asarray(k, dtype=float).reshape(3)
         self.phi = np.asarray(phi, dtype=float).reshape(3)
-        # s/Phi = (c/Phi)(de + lambda e): fold the unit into one factor.
+        # s/Phi = (c/Phi)(de + lambda e): the unit folds into one factor. Per joint type
+        # the columns [lambda, K, c/Phi] of the table the compiled law reads.
         self._inv_layer = error_unit_scale(error_unit) / self.phi
-        # Hot path: constants at the (2, 3) shape they meet (a ufunc on arrays this small
-        # costs about twice as much when it broadcasts a (3,) operand or a Python scalar).
-        shape = (2, 3)
-
-        def full(x: Any) -> np.ndarray:
-            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), shape))
-
-        self._lam = full(self.lam)
-        self._k = full(self.k)
-        self._inv_layer_full = full(self._inv_layer)
-        self._one, self._minus_one = full(1.0), full(-1.0)
-        # The plant's own product [a_s, 1] [M^T; b] when it offers one (the same model).
-        self._model_torque = getattr(physics, "closed_loop_torque", None)
-        self._ref = np.empty(shape)
-        # [e, de] stacked so that lambda e and lambda de take one product.
-        self._errors = np.empty((2, *shape))
-        self._e, self._ed = self._errors
-        self._lam_errors = np.empty((2, *shape))
-        self._lam_e, self._lam_ed = self._lam_errors
-        self._lam2 = np.stack([self._lam, self._lam])
-        self._s = np.empty(shape)
-        self._acc = np.empty(shape)
+        self._gains = np.stack([self.lam, self.k, self._inv_layer], axis=1)
 
     @classmethod
     def from_config(cls, params: Mapping[str, Any], physics: Any) -> SMC:
@@ -134,26 +115,41 @@ class SMC:
         qdd_ref: np.ndarray,
     ) -> np.ndarray:
         """Return the ``(2, 3)`` SMC torque in Nm."""
-        e, ed, s, acc, ref = self._e, self._ed, self._s, self._acc, self._ref
-        ref[...] = q_ref
-        np.subtract(q, ref, out=e)
-        ref[...] = qd_ref
-        np.subtract(qd, ref, out=ed)
-        np.multiply(self._lam2, self._errors, out=self._lam_errors)  # lambda e, lambda de
-        # s/Phi, then saturate to [-1, 1].
-        np.add(self._lam_e, ed, out=s)
-        s *= self._inv_layer_full
-        np.minimum(s, self._one, out=s)
-        np.maximum(s, self._minus_one, out=s)
-        # Equivalent control per side: (qdd_ref - lambda de) @ M^T + b.
-        ref[...] = qdd_ref
-        np.subtract(ref, self._lam_ed, out=acc)
-        if self._model_torque is not None:
-            u = self._model_torque(acc)
-        else:
-            m, b = self.physics.closed_loop_dynamics()
-            u = np.dot(acc, np.asarray(m).T)
-            u += b
-        s *= self._k
-        u -= s
-        return u
+        inertia, bias = self.physics.closed_loop_dynamics()
+        torque = np.empty((2, 3))
+        _smc_law(q, qd, q_ref, qd_ref, qdd_ref, self._gains, inertia, bias, torque)
+        return torque
+
+
+@numba.njit(cache=True)
+def _smc_law(
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_ref: np.ndarray,
+    qd_ref: np.ndarray,
+    qdd_ref: np.ndarray,
+    gains: np.ndarray,
+    inertia: np.ndarray,
+    bias: np.ndarray,
+    torque: np.ndarray,
+) -> None:
+    """The SMC law of one tick into ``torque``, SI units except ``s``.
+
+    ``gains`` is ``(3, 3)``: per joint type ``[lambda, K, c / Phi]``; ``(inertia, bias)``
+    is the per-side model ``(M, b)``. Per side, ``u_eq = M a + b`` with
+    ``a = qdd_ref - lambda de`` and ``u = u_eq - K sat(s / Phi)``.
+    """
+    acceleration = np.empty(3)
+    for side in range(2):
+        for joint in range(3):
+            lam = gains[joint, 0]
+            acceleration[joint] = qdd_ref[joint] - lam * (qd[side, joint] - qd_ref[joint])
+        for joint in range(3):
+            lam, k, inv_layer = gains[joint]
+            e = q[side, joint] - q_ref[joint]
+            de = qd[side, joint] - qd_ref[joint]
+            s_over_phi = min(max(inv_layer * (de + lam * e), -1.0), 1.0)
+            u_eq = bias[joint]
+            for other in range(3):
+                u_eq += inertia[joint, other] * acceleration[other]
+            torque[side, joint] = u_eq - k * s_over_phi
