@@ -7,11 +7,7 @@ defaults:
   - _self_
   - plant: default
   - paths: default
-  - controller@controllers.pid: pid
-  - controller@controllers.lqr: lqr
-  - controller@controllers.smc: smc
-  - controller@controllers.mfac: mfac
-  - controller@controllers.proposed: proposed
+  - controllers: paper
 
 evaluation:
   reference_path: ${paths.reference_dir}/reference.npz   # run `make reference` first

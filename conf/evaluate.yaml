@@ -6,11 +6,7 @@ defaults:
   - paths: default
   - disturbance: default
   - logging: default
-  - controller@controllers.pid: pid
-  - controller@controllers.lqr: lqr
-  - controller@controllers.smc: smc
-  - controller@controllers.mfac: mfac
-  - controller@controllers.proposed: proposed
+  - controllers: paper
   - controller: null
 
 evaluation:

@@ -1,6 +1,9 @@
 # Primary config of the disturbance sweep: `python -m pipelines.sweep --multirun`.
 # The grid below is the default; any of it can be overridden on the command line, e.g.
-#   make sweep ARGS="controller=pid,smc disturbance.magnitude_nm=0,12"
+#   make sweep ARGS="sweep.controller=pid,smc disturbance.magnitude_nm=0,12"
+#   make sweep ARGS="sweep.controller=pid controllers.pid.kp.hip=250"
+# The controllers are the evaluation's (`controllers`), so one override such as
+# controllers.pid.kp.hip=250 changes both stages.
 # On a cluster: ARGS="hydra/launcher=submitit_slurm hydra.launcher.partition=<name>"
 defaults:
   - _self_
@@ -8,8 +11,11 @@ defaults:
   - paths: default
   - disturbance: default
   - logging: default
-  - controller: null
+  - controllers: paper
   - override hydra/launcher: joblib_per_core
+
+sweep:
+  controller: null          # the cell's controller, a key of `controllers` (the grid sweeps it)
 
 evaluation:
   reference_path: ${paths.reference_dir}/reference.npz
@@ -25,7 +31,7 @@ hydra:
     subdir: ${hydra.job.num}
   sweeper:
     params:
-      controller: pid,lqr,smc,mfac,proposed
+      sweep.controller: pid,lqr,smc,mfac,proposed
       disturbance.joint: hip,knee,ankle
       disturbance.magnitude_nm: 0,3,6,9,12
   callbacks:

@@ -4,8 +4,8 @@ A stage is skipped when its outputs exist and its key (the stage's composed conf
 the overrides, the content of its input artifacts, and the source of the package) is
 the one stored beside its outputs by its last successful run. Overrides (``ARGS``) reach
 every stage whose config has the key they set; e.g. ``controllers.pid.kp.hip=250``
-reaches evaluate (the sweep composes its controllers per job: ``controller=pid`` narrows
-it), ``plant.subject.mass_kg=90`` every stage with a plant.
+reaches evaluate and the sweep (both read ``controllers``), ``plant.subject.mass_kg=90``
+every stage with a plant.
 
     python -m pipelines.reproduce [override ...]
 """

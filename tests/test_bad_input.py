@@ -177,13 +177,28 @@ def test_unknown_disturbance_joint_in_evaluate(capsys, artifacts):
     )
 
 
+def test_unknown_controller_in_a_sweep_cell(capsys, artifacts):
+    from sts_repro.evaluation import sweep
+
+    cfg = compose_stage("sweep", artifacts, "sweep.controller=nosuch", "disturbance.joint=hip")
+    fails_in_process(
+        capsys,
+        "sweep cell",
+        sweep.run,
+        cfg,
+        f"{cfg.paths.sweep_dir}/cells_timing",
+        artifacts,
+        "sweep.controller='nosuch': expected one of pid, lqr, smc, mfac, proposed",
+    )
+
+
 def test_unknown_disturbance_joint_in_a_sweep_cell(capsys, artifacts):
     from sts_repro.evaluation import sweep
 
     cfg = compose_stage(
         "sweep",
         artifacts,
-        "controller=pid",
+        "sweep.controller=pid",
         "disturbance.joint=foo",
         "disturbance.magnitude_nm=3",
         "evaluation.duration_s=1.0",

@@ -6,8 +6,8 @@ from pipelines import reproduce
 def test_overrides_reach_the_stages_that_have_the_key():
     gain, mass = "controllers.pid.kp.hip=250", "plant.subject.mass_kg=90"
     assert reproduce.overrides_for("evaluate", [gain, mass]) == [gain, mass]
-    assert reproduce.overrides_for("sweep", [gain, mass]) == [mass]
-    assert reproduce.overrides_for("sweep", ["controller=pid"]) == ["controller=pid"]
+    assert reproduce.overrides_for("sweep", [gain, mass]) == [gain, mass]
+    assert reproduce.overrides_for("sweep", ["sweep.controller=pid"]) == ["sweep.controller=pid"]
     assert reproduce.overrides_for("reference", [gain, mass]) == [mass]
     assert reproduce.overrides_for("train", [mass]) == [mass]
     assert reproduce.overrides_for("report", [gain, mass]) == []

@@ -24,7 +24,7 @@ def test_tiny_sweep_on_joblib(tmp_path):
         "pipelines.sweep",
         "--multirun",
         f"paths.artifacts_dir={tmp_path}",
-        "controller=pid",
+        "sweep.controller=pid",
         "disturbance.joint=knee",
         "disturbance.magnitude_nm=0,12",
         "disturbance.start_s=0.5",
@@ -62,7 +62,7 @@ def test_sweep_refuses_a_window_outside_the_episode(tmp_path):
             config_name="sweep",
             overrides=[
                 f"paths.artifacts_dir={tmp_path}",
-                "controller=pid",
+                "sweep.controller=pid",
                 "disturbance.joint=hip",
                 "evaluation.duration_s=2.0",
             ],
@@ -70,3 +70,30 @@ def test_sweep_refuses_a_window_outside_the_episode(tmp_path):
     with pytest.raises(ValueError, match="outside the 2.0 s episode"):
         sweep.run(cfg)
     assert not (tmp_path / "sweep").exists()
+
+
+def test_a_gain_override_of_controllers_reaches_the_sweep_cell(tmp_path):
+    # The sweep's controllers are the evaluation's: controllers.pid.kp.hip changes the cell.
+    from sts_repro.evaluation import sweep
+    from sts_repro.reference.stage import run as reference_run
+
+    base = [
+        f"paths.artifacts_dir={tmp_path}",
+        "sweep.controller=pid",
+        "disturbance.joint=hip",
+        "disturbance.magnitude_nm=12",
+        "disturbance.start_s=0.2",
+        "disturbance.duration_s=0.3",
+        "evaluation.duration_s=0.6",
+    ]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        reference_run(
+            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
+        )
+        default = compose(config_name="sweep", overrides=base)
+        stiff = compose(config_name="sweep", overrides=[*base, "controllers.pid.kp.hip=2000"])
+    hip = [
+        next(r["peak_error_deg"] for r in sweep.run(cfg)["rows"] if r["joint"] == "hip")
+        for cfg in (default, stiff)
+    ]
+    assert hip[1] < 0.5 * hip[0]

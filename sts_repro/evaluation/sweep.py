@@ -51,21 +51,25 @@ def clear_cells(cfg: DictConfig) -> None:
 
 
 def run(cfg: DictConfig) -> dict:
-    """One sweep cell: ``cfg.controller`` under ``cfg.disturbance``."""
-    if cfg.get("controller") is None:
-        raise EvaluationError("sweep: choose a controller (controller=pid,lqr,... in the sweep)")
+    """One sweep cell: ``cfg.controllers[cfg.sweep.controller]`` under ``cfg.disturbance``."""
+    key = cfg.sweep.get("controller")
+    if key is None or str(key) not in cfg.controllers:
+        raise EvaluationError(
+            f"sweep.controller={key!r}: expected one of {', '.join(cfg.controllers)}"
+        )
     if cfg.disturbance.get("joint") is None:
         raise EvaluationError("sweep: disturbance.joint must be one of hip, knee, ankle")
     disturbance = disturbance_from_config(cfg.disturbance)
-    name = str(cfg.controller.name)
-    missing = missing_policies(cfg.controller)
+    controller_cfg = cfg.controllers[str(key)]
+    name = str(controller_cfg.name)
+    missing = missing_policies(controller_cfg)
     if missing:
         print(f"[sweep] {name}: skipped, no trained policy ({missing[0]})")
         return {"rows": []}
     reference = load_stage_reference(cfg)
     rows, series = [], {}
     stride = max(1, round(1.0 / (SERIES_RATE_HZ * reference.dt_s)))
-    for rollout in run_controller(cfg, cfg.controller, reference, disturbance):
+    for rollout in run_controller(cfg, controller_cfg, reference, disturbance):
         seed = rollout.controller.rsplit("_seed", 1)[1] if "_seed" in rollout.controller else ""
         series[f"seed{seed}_t"] = rollout.t[::stride]
         series[f"seed{seed}_error_deg"] = np.rad2deg(rollout.error[::stride])
