@@ -177,10 +177,24 @@ def test_unknown_disturbance_joint_in_evaluate(capsys, artifacts):
     )
 
 
-def test_unknown_controller_in_a_sweep_cell(capsys, artifacts):
+@pytest.mark.parametrize(
+    ("overrides", "expected"),
+    [
+        (
+            ["sweep.controller=nosuch", "disturbance.joint=hip"],
+            "sweep.controller='nosuch': expected one of pid, lqr, smc, mfac, proposed",
+        ),
+        (
+            ["sweep.controller=pid", "disturbance.joint=foo", "disturbance.magnitude_nm=3"],
+            "disturbance.joint: unknown joint 'foo'",
+        ),
+    ],
+    ids=["controller", "joint"],
+)
+def test_unknown_name_in_a_sweep_cell(capsys, artifacts, overrides, expected):
     from sts_repro.evaluation import sweep
 
-    cfg = compose_stage("sweep", artifacts, "sweep.controller=nosuch", "disturbance.joint=hip")
+    cfg = compose_stage("sweep", artifacts, *overrides, "evaluation.duration_s=1.0")
     fails_in_process(
         capsys,
         "sweep cell",
@@ -188,29 +202,7 @@ def test_unknown_controller_in_a_sweep_cell(capsys, artifacts):
         cfg,
         f"{cfg.paths.sweep_dir}/cells_timing",
         artifacts,
-        "sweep.controller='nosuch': expected one of pid, lqr, smc, mfac, proposed",
-    )
-
-
-def test_unknown_disturbance_joint_in_a_sweep_cell(capsys, artifacts):
-    from sts_repro.evaluation import sweep
-
-    cfg = compose_stage(
-        "sweep",
-        artifacts,
-        "sweep.controller=pid",
-        "disturbance.joint=foo",
-        "disturbance.magnitude_nm=3",
-        "evaluation.duration_s=1.0",
-    )
-    fails_in_process(
-        capsys,
-        "sweep cell",
-        sweep.run,
-        cfg,
-        f"{cfg.paths.sweep_dir}/cells_timing",
-        artifacts,
-        "disturbance.joint: unknown joint 'foo'",
+        expected,
     )
 
 
