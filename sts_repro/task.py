@@ -175,7 +175,8 @@ class SitToStandPhysics(dm_mujoco.Physics):
 
         Returns
         -------
-        M : (3, 3) kg m^2, b : (3,) Nm.
+        M : (3, 3) ``M_s / 2``, kg m^2, and b : (3,) ``b_s / 2``, Nm: one leg's share, so
+            that ``tau = M a + b``. New arrays on every call.
         """
         data = self.data
         if data is not self._views_of:
