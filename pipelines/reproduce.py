@@ -24,6 +24,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from sts_repro.artifacts import write_json
+from sts_repro.provenance import source_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
@@ -100,7 +101,7 @@ def stage_key(stage: Stage, overrides: list[str], artifacts: Path) -> str:
     digest = hashlib.sha256(OmegaConf.to_yaml(cfg, resolve=True).encode())
     for pattern in stage.inputs:
         _hash_files(list(artifacts.glob(pattern)), digest)
-    _hash_files(list((ROOT / "sts_repro").rglob("*.py")), digest)
+    digest.update(source_digest().encode())
     _hash_files(list(CONF_DIR.rglob("*.yaml")), digest)
     return digest.hexdigest()
 

@@ -136,10 +136,32 @@ def test_another_seed_explores_differently_and_is_recorded_to_rerun(
     assert contents["/train/step/gain_scale/knee/Kr"]["Scalars:scalars"] == 20
 
 
-def test_checkpoint_of_another_config_is_refused(first_run, reference_path):
-    out, _ = first_run
-    with pytest.raises(TrainingError, match="checkpoint.pt: written for another config"):
-        run(tiny_cfg(reference_path, out, "td3.tau=0.01"))
+def test_checkpoint_of_another_config_or_code_is_not_resumed(
+    reference_path, tmp_path, capsys, monkeypatch
+):
+    # A finished 2-episode checkpoint: resumed, it would add no step; not resumed, the run
+    # trains both episodes again and replaces it.
+    from sts_repro.rl import training
+
+    out = tmp_path / "seed_0"
+    first = run(tiny_cfg(reference_path, out))
+    capsys.readouterr()
+    resumed = run(tiny_cfg(reference_path, out))
+    assert "resumed" in capsys.readouterr().out and resumed["updates"] == first["updates"]
+
+    monkeypatch.setattr(training, "source_digest", lambda: "other code")
+    afresh = run(tiny_cfg(reference_path, out))
+    assert "written for another config or code" in capsys.readouterr().out
+    assert afresh["agent_steps"] == 40
+    np.testing.assert_array_equal(rewards_of(afresh["curve"]), rewards_of(first["curve"]))
+
+    monkeypatch.undo()
+    other_config = run(tiny_cfg(reference_path, out, "td3.tau=0.01"))
+    assert "starting afresh" in capsys.readouterr().out
+    assert other_config["agent_steps"] == 40
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["episode"] == 2
+    with pytest.raises(TrainingError, match="has 2 episodes, more than train.episodes=1"):
+        run(tiny_cfg(reference_path, out, "td3.tau=0.01", "train.episodes=1"))
 
 
 def test_trained_policy_loads_and_schedules_like_the_actor(first_run, reference_path):

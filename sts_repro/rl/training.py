@@ -25,7 +25,9 @@ one preallocated TensorDict viewing numpy arrays, and steps the env on arrays
 hold the networks, targets, optimizers, noise std, replay buffer, the torch RNG state
 and the logs; a rerun resumes after the last completed episode and continues exactly
 as the uninterrupted run would have (the episodes are deterministic: keyframe start,
-controller reset, warm-start cleared).
+controller reset, warm-start cleared). A checkpoint written for another config or by
+other code (see :func:`config_fingerprint`) is not resumed: the run starts afresh and
+replaces it, as it replaces the policy.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ from torchrl.data.replay_buffers.samplers import RandomSampler
 
 from sts_repro.artifacts import atomic_write, write_csv, write_json
 from sts_repro.joints import JOINTS
+from sts_repro.provenance import source_digest
 from sts_repro.rl.agents import (
     ACTION_KEY,
     DONE_KEY,
@@ -364,8 +367,9 @@ class TrainSettings:
 
 
 def config_fingerprint(cfg: Mapping[str, Any]) -> str:
-    """Hash of what a checkpoint's training depends on (td3, env, controller, plant, seed,
-    and the reference file's content); a checkpoint of another config is not resumed."""
+    """Hash of what a checkpoint's training depends on: td3, env, controller, plant, seed,
+    the reference file's content and the package's source (:func:`source_digest`).
+    A checkpoint with another fingerprint is not resumed."""
     from omegaconf import OmegaConf
 
     parts = {}
@@ -375,6 +379,7 @@ def config_fingerprint(cfg: Mapping[str, Any]) -> str:
             OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
         )
     parts["train"] = {"max_episode_steps": cfg["train"].get("max_episode_steps")}
+    parts["source"] = source_digest()
     digest = hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode())
     path = Path(str(cfg["train"]["reference_path"]))
     if path.exists():
@@ -496,8 +501,9 @@ def save_checkpoint(path: Path, state: Mapping[str, Any]) -> None:
     atomic_write(path, lambda fh: torch.save(dict(state), fh))
 
 
-def load_checkpoint(path: Path, fingerprint: str) -> dict[str, Any]:
-    """Load ``checkpoint.pt`` (``weights_only=True``) and check it belongs to this config."""
+def load_checkpoint(path: Path, fingerprint: str) -> dict[str, Any] | None:
+    """Load ``checkpoint.pt`` (``weights_only=True``); ``None`` when it was written for
+    another config or code (another ``fingerprint``)."""
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as err:  # a truncated or foreign file
@@ -507,10 +513,7 @@ def load_checkpoint(path: Path, fingerprint: str) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
         raise TrainingError(f"{path}: not a version-{CHECKPOINT_VERSION} training checkpoint")
     if state.get("fingerprint") != fingerprint:
-        raise TrainingError(
-            f"{path}: written for another config (td3/env/controller/plant/seed/reference "
-            "differ); delete it or run with train.resume=false"
-        )
+        return None
     return state
 
 
@@ -594,17 +597,25 @@ def _train(cfg: Mapping[str, Any], settings: TrainSettings) -> dict[str, Any]:
     start_episode, elapsed_before = 0, 0.0
 
     ckpt_path = out_dir / "checkpoint.pt"
-    if settings.resume and ckpt_path.exists():
-        state = load_checkpoint(ckpt_path, fingerprint)
-        agents.load_state_dict(state["agents"])
-        buffer.load_state_dict(state["buffer"])
-        step_log.load_state_dict(state["step_log"])
+    state = (
+        load_checkpoint(ckpt_path, fingerprint) if settings.resume and ckpt_path.exists() else None
+    )
+    if settings.resume and ckpt_path.exists() and state is None:
+        print(
+            f"[train seed {settings.seed}] {ckpt_path} was written for another config or code "
+            "(td3/env/controller/plant/seed/reference/source): starting afresh",
+            flush=True,
+        )
+    if state is not None:
         start_episode = int(state["episode"])
         if start_episode > settings.episodes:
             raise TrainingError(
                 f"{ckpt_path}: has {start_episode} episodes, more than "
                 f"train.episodes={settings.episodes}"
             )
+        agents.load_state_dict(state["agents"])
+        buffer.load_state_dict(state["buffer"])
+        step_log.load_state_dict(state["step_log"])
         episode_rewards[:start_episode] = state["episode_rewards"].numpy()
         episode_end_step[:start_episode] = state["episode_end_step"].numpy()
         episode_unsafe[:start_episode] = state["episode_unsafe"].numpy()
