@@ -48,6 +48,7 @@ import numpy as np
 from sts_repro.artifacts import write_json, write_text
 from sts_repro.controllers import build_controller
 from sts_repro.evaluation.rollout import GainScheduler, Rollout, simulate
+from sts_repro.provenance import package_versions
 from sts_repro.reference.trajectory import Reference
 from sts_repro.task import SitToStandPhysics
 
@@ -549,8 +550,6 @@ def _load_reference(cfg: Mapping) -> Reference:
 
 
 def machine_info() -> dict[str, Any]:
-    from importlib import metadata
-
     info: dict[str, Any] = {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
@@ -558,11 +557,7 @@ def machine_info() -> dict[str, Any]:
         "python": platform.python_version(),
         "date_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
     }
-    for name in ("mujoco", "numpy", "torch", "torchrl"):
-        try:
-            info[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            info[name] = "not installed"
+    info.update(package_versions(("mujoco", "numba", "numpy", "torch", "torchrl")))
     try:
         info["load_average_1min"] = os.getloadavg()[0]
     except OSError:
@@ -727,7 +722,7 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         "# Benchmark",
         "",
         f"{m['date_utc']} UTC; {m['platform']}, {m['cpus']} CPUs; Python {m['python']}, "
-        f"MuJoCo {m['mujoco']}, numpy {m['numpy']}, torch {m['torch']}. "
+        f"MuJoCo {m['mujoco']}, numba {m['numba']}, numpy {m['numpy']}, torch {m['torch']}. "
         f"1-min load average at the start: {m.get('load_average_1min', float('nan')):.2f}. "
         "The machine is shared: figures are medians of "
         f"{s['repeats']} interleaved repeats, ratios taken within a repeat, and timed in "

@@ -16,6 +16,7 @@ PACKAGES: tuple[str, ...] = (
     "dm-control",
     "hydra-core",
     "rerun-sdk",
+    "numba",
     "numpy",
     "scipy",
     "matplotlib",
