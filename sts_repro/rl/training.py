@@ -597,15 +597,15 @@ def _train(cfg: Mapping[str, Any], settings: TrainSettings) -> dict[str, Any]:
     start_episode, elapsed_before = 0, 0.0
 
     ckpt_path = out_dir / "checkpoint.pt"
-    state = (
-        load_checkpoint(ckpt_path, fingerprint) if settings.resume and ckpt_path.exists() else None
-    )
-    if settings.resume and ckpt_path.exists() and state is None:
-        print(
-            f"[train seed {settings.seed}] {ckpt_path} was written for another config or code "
-            "(td3/env/controller/plant/seed/reference/source): starting afresh",
-            flush=True,
-        )
+    state = None
+    if settings.resume and ckpt_path.exists():
+        state = load_checkpoint(ckpt_path, fingerprint)
+        if state is None:
+            print(
+                f"[train seed {settings.seed}] {ckpt_path} was written for another config or "
+                "code (td3/env/controller/plant/seed/reference/source): starting afresh",
+                flush=True,
+            )
     if state is not None:
         start_episode = int(state["episode"])
         if start_episode > settings.episodes:
