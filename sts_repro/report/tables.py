@@ -21,19 +21,11 @@ import numpy as np
 import pandas as pd
 
 from sts_repro.artifacts import write_csv, write_text
+from sts_repro.evaluation.metrics import METRIC_COLUMNS
 from sts_repro.joints import JOINTS
 from sts_repro.report import paper
 
-METRICS_COLUMNS: tuple[str, ...] = (
-    "controller",
-    "joint",
-    "rmse_deg",
-    "mae_deg",
-    "peak_error_deg",
-    "rms_torque_nm",
-    "peak_torque_nm",
-    "diverged",
-)
+METRICS_COLUMNS: tuple[str, ...] = ("controller", "joint", *METRIC_COLUMNS, "diverged")
 ROBUSTNESS_COLUMNS: tuple[str, ...] = (
     "controller",
     "disturbed_joint",
