@@ -330,3 +330,36 @@ def test_array_actor_of_the_training_loop_is_the_torchrl_policy(td3_cfg):
     exploration.set_state(before)
     got = ArrayActor(agents, OBS)(obs.numpy()[None])
     np.testing.assert_array_equal(got[0], expected.numpy())
+
+
+@pytest.mark.parametrize("critic", ["independent", "centralised"])
+def test_both_critics_in_one_forward_compute_what_torchrl_computes(td3_cfg, critic):
+    """The stacked critic function gives TD3Loss's own per-critic loop's losses and
+    gradients (the loop is TorchRL's ``_vmap_qvalue_network00`` with deactivate_vmap)."""
+    from torchrl.objectives import TD3Loss
+
+    torch.manual_seed(0)
+    agents = build_td3({**td3_cfg, "critic": critic}, [0, 1], N, OBS, ACT)
+    loss = agents.loss
+    assert loss._vmap_qvalue_network00 == loss._stacked_critics
+    batch = random_transitions(64, 2 * N, OBS, ACT)
+
+    def losses_and_grads():
+        for s in agents.streams:  # the same smoothing noise for both runs
+            s.smoothing.manual_seed(7)
+        loss_q, meta = loss.value_loss(batch)
+        loss_a, _ = loss.actor_loss(batch)
+        params = [*loss.qvalue_network_params.values(True, True)]
+        params += [*loss.actor_network_params.values(True, True)]
+        grads = torch.autograd.grad((loss_q.sum() + loss_a.sum()), params)
+        return loss_q, loss_a, meta["target_value"], grads
+
+    stacked = losses_and_grads()
+    TD3Loss._make_vmap(loss)  # TorchRL's own critic loop
+    assert loss._vmap_qvalue_network00 != loss._stacked_critics
+    looped = losses_and_grads()
+    for a, b in zip(stacked[:3], looped[:3], strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    assert len(stacked[3]) == len(looped[3]) > 0
+    for a, b in zip(stacked[3], looped[3], strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)

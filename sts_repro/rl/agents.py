@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
@@ -112,6 +112,35 @@ def agent_mlp_forward(
         if i < last:
             h = activate_(h)
     return h
+
+
+def stacked_agent_mlp_forward(
+    layers: Sequence[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor, activation: str = "relu"
+) -> torch.Tensor:
+    """Several parameter sets of one agent group (TD3's critics) in one forward.
+
+    Parameter set :math:`c` of agent :math:`j` is agent :math:`(c, j)` of a group of
+    :math:`C n` agents, so one ``baddbmm`` per layer evaluates every set on its own copy
+    of the input: :math:`Q_{c}^{(j)}(x^{(j)}_c)` with the law of
+    :func:`agent_mlp_forward`.
+
+    Parameters
+    ----------
+    layers : ``[(W (C, n, in, out), b (C, n, 1, out)), ...]``, input layer first
+        (TorchRL's stacked functional parameters of the critics).
+    x : ``(C, *B, n, in)``.
+
+    Returns
+    -------
+    ``(C, *B, n, out)``
+    """
+    sets, n, width = x.shape[0], x.shape[-2], x.shape[-1]
+    lead = x.shape[1:-2]
+    h = x.reshape(sets, -1, n, width).transpose(1, 2).reshape(sets * n, -1, width)
+    flat = [(w.flatten(0, 1), b.flatten(0, 1)) for w, b in layers]
+    out = agent_mlp_forward(flat, h, activation)
+    out = out.reshape(sets, n, -1, out.shape[-1]).transpose(1, 2)
+    return out.reshape(sets, *lead, n, out.shape[-1])
 
 
 def agent_mlp_forward_numpy(
@@ -335,12 +364,18 @@ class SeedActionsCritic(nn.Module):
         self.net = net
         self.agents_per_seed = int(agents_per_seed)
 
-    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    def inputs(
+        self, observation: torch.Tensor, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each agent's observation and the actions of its seed's agents."""
         *lead, n, a = action.shape
         m = self.agents_per_seed
         seeds = n // m
         joint = action.reshape(*lead, seeds, 1, m * a).expand(*lead, seeds, m, m * a)
-        return self.net(observation, joint.reshape(*lead, n, m * a))
+        return observation, joint.reshape(*lead, n, m * a)
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(*self.inputs(observation, action))
 
 
 def make_critic(
@@ -471,6 +506,14 @@ class SeedGroupTD3Loss(TD3Loss):
     - **Losses per seed.** :meth:`value_loss` and :meth:`actor_loss` return a
       ``(n_seeds,)`` tensor: each seed's mean over the batch and its agents
       (``TD3Loss`` with ``reduction="none"``, reduced here).
+    - **Both critics in one forward** (``td3.network=agent_group_mlp``). ``TD3Loss``
+      evaluates its critics through ``_vmap_qvalue_network00``: ``vmap`` over the
+      stacked critic parameters, or with ``deactivate_vmap`` a Python loop that swaps
+      each critic's parameters into the module. Here that function is
+      :func:`stacked_agent_mlp_forward`: critic :math:`c` of agent :math:`j` is one more
+      agent of the group, so every layer of both critics is one ``baddbmm``, as in the
+      plain-PyTorch benchmark. Same maths, same parameters (``TD3Loss``'s own stacked
+      ones), about a tenth of an update less at five seeds (``make bench``).
 
     Parameters
     ----------
@@ -508,6 +551,27 @@ class SeedGroupTD3Loss(TD3Loss):
         self.smoothing_std = float(policy_noise)
         self.smoothing_clip = float(noise_clip)
 
+    def _make_vmap(self) -> None:
+        super()._make_vmap()
+        if _critic_agent_net(self.qvalue_network.module) is not None:
+            self._vmap_qvalue_network00 = self._stacked_critics
+
+    def _stacked_critics(self, td: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
+        """Every critic of ``params`` (stacked on dim 0) on ``td`` (``(C, *B)``), in one
+        :func:`stacked_agent_mlp_forward`; ``TD3Loss``'s ``_vmap_qvalue_network00``."""
+        module = self.qvalue_network.module
+        net = _critic_agent_net(module)
+        prefix = ("module", "net") if isinstance(module, SeedActionsCritic) else ("module",)
+        layers = [
+            (params.get((*prefix, "weights", str(i))), params.get((*prefix, "biases", str(i))))
+            for i in range(len(net.weights))
+        ]
+        inputs = (td.get(OBSERVATION_KEY), td.get(ACTION_KEY))
+        if isinstance(module, SeedActionsCritic):
+            inputs = module.inputs(*inputs)
+        value = stacked_agent_mlp_forward(layers, torch.cat(inputs, -1), net.activation)
+        return TensorDict({STATE_ACTION_VALUE_KEY: value}, batch_size=td.batch_size)
+
     def per_seed_mean(self, loss: torch.Tensor) -> torch.Tensor:
         """``(*B, n_agents)`` elementwise loss -> ``(n_seeds,)`` per-seed means."""
         n_seeds = len(self.smoothing_generators)
@@ -530,16 +594,23 @@ class SeedGroupTD3Loss(TD3Loss):
         ``TD3Loss.actor_loss`` computes the same loss by evaluating every critic and keeping
         the first: a second critic's forward and, in the backward pass, a backward of zeros
         through it, about a tenth of an update. This evaluates the first critic only, with
-        ``TD3Loss``'s own functional parameters.
+        ``TD3Loss``'s own functional parameters and critic function.
         """
         td = tensordict.select(*self.actor_network.in_keys, strict=False)
         with self.actor_network_params.to_module(self.actor_network):
             td = self.actor_network(td)
-        first_critic = self.qvalue_network_params.detach()[0]
-        with first_critic.to_module(self.qvalue_network):
-            td = self.qvalue_network(td.select(*self.qvalue_network.in_keys, strict=False))
-        value = td.get(self.tensor_keys.state_action_value).squeeze(-1)
+        first_critic = self.qvalue_network_params.detach()[:1]
+        td = td.select(*self.qvalue_network.in_keys, strict=False).unsqueeze(0)
+        td = self._vmap_qvalue_network00(td, first_critic)
+        value = td.get(self.tensor_keys.state_action_value)[0].squeeze(-1)
         return self.per_seed_mean(-value), {"state_action_value_actor": value.detach()}
+
+
+def _critic_agent_net(module: nn.Module) -> AgentGroupMLP | None:
+    """The :class:`AgentGroupMLP` of a critic module, or None (``multiagent_mlp``)."""
+    if isinstance(module, SeedActionsCritic):
+        module = module.net
+    return module if isinstance(module, AgentGroupMLP) else None
 
 
 # Where the agent dimension is in each parameter group of the loss's state dict: the
