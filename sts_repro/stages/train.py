@@ -60,6 +60,13 @@ def run(cfg: Mapping[str, Any]) -> dict[str, Any]:
     dict with ``seeds`` (seed -> ``curve`` (DataFrame), ``summary`` (what its
     ``training_summary.json`` holds), ``out_dir`` and ``outputs`` (paths)) and ``out_dir``.
     """
+    # Adam's moments of a unit whose gradient is zero (a dead ReLU) decay by beta per update
+    # through float32's denormal range (below 1.2e-38), where x86 arithmetic is slow: after
+    # 50,000 updates about a quarter of the moments were denormal and the 5-seed update
+    # took 20.3-20.8 ms against 17.5 ms with them flushed to zero. OpenMP worker threads
+    # inherit the flag only if it is set before torch first starts them, so it is set
+    # before anything else here; values that small change nothing a float32 sum can see.
+    torch.set_flush_denormal(True)
     settings = TrainSettings.from_config(cfg)
     subjects = population_subjects(cfg)
     nominal_env = make_gain_env(cfg)  # for the reward shares; checks the reference first
