@@ -321,3 +321,12 @@ def test_evaluation_schedules_gains_exactly_as_the_training_env(first_run, refer
         obs, _, terminated = env.step_arrays(action)
     np.testing.assert_allclose(scales, np.stack(expected), rtol=1e-6, atol=1e-7)
     assert np.ptp(scales) > 0  # the policy does change the gains
+
+
+def test_the_stage_leaves_denormals_on_for_the_calling_thread(first_run):
+    """The train stage flushes float32 denormals while it trains (a speed fix) and unsets
+    the flag for the calling thread afterwards, so the process's other float arithmetic
+    (hypothesis, numpy) keeps IEEE gradual underflow."""
+    tiny = np.float32(np.finfo(np.float32).smallest_subnormal)
+    assert tiny * np.float32(1.0) > 0
+    assert torch.tensor([1e-40]).mul(1.0).item() > 0

@@ -65,8 +65,16 @@ def run(cfg: Mapping[str, Any]) -> dict[str, Any]:
     # 50,000 updates about a quarter of the moments were denormal and the 5-seed update
     # took 20.3-20.8 ms against 17.5 ms with them flushed to zero. OpenMP worker threads
     # inherit the flag only if it is set before torch first starts them, so it is set
-    # before anything else here; values that small change nothing a float32 sum can see.
+    # before anything else; the five policies came out bit for bit the same as without it.
+    # Unset afterwards for the calling thread (a test process goes on with other work).
     torch.set_flush_denormal(True)
+    try:
+        return _train_and_write(cfg)
+    finally:
+        torch.set_flush_denormal(False)
+
+
+def _train_and_write(cfg: Mapping[str, Any]) -> dict[str, Any]:
     settings = TrainSettings.from_config(cfg)
     subjects = population_subjects(cfg)
     nominal_env = make_gain_env(cfg)  # for the reward shares; checks the reference first
