@@ -10,6 +10,8 @@ from hydra import compose, initialize_config_dir
 
 from sts_repro.artifacts import write_json
 from sts_repro.bench import run
+from sts_repro.bench.markdown import _training_target_lines
+from sts_repro.bench.td3 import training_targets
 
 from .conftest import CONF_DIR
 
@@ -102,6 +104,7 @@ def test_bench_json_has_every_section(bench_json):
         "closed_loop",
         "td3",
         "td3_last_training",
+        "td3_training_targets",
         "stages",
         "bench_wall_time_s",
     }
@@ -194,7 +197,53 @@ def test_td3_section_has_the_env_and_every_update_variant(bench_json):
         )
 
 
+def _summary(seed, group, wall_s, cpu=1.98, episodes=100, updates=49_745, env_s=120.0):
+    return {
+        "seed": seed,
+        "group": list(group),
+        "episodes": episodes,
+        "updates": updates,
+        "wall_time_s": wall_s,
+        "cpu_utilisation": cpu,
+        "torch_threads": 2,
+        "timing_s": {"env_s": env_s, "act_s": 0.0, "buffer_s": 0.0, "update_s": 0.0},
+    }
+
+
+def test_training_targets_judge_each_group_on_its_last_seed():
+    five, three = (0, 1, 2, 3, 4), (0, 1, 2)
+    runs = [_summary(k, five, 950.0 + k) for k in five]  # last seed: 954 s = 15.9 min
+    runs[2]["wall_time_s"] = 962.0  # 16.03 min: the group's time, just over
+    update = {"seed_groups": [{"threads": 2, "seeds": 5, "plain_ms": 12.0}]}
+    (row,) = training_targets(runs, update)
+    assert row["group"] == list(five) and row["seeds"] == 5
+    assert row["minutes"] == pytest.approx(962.0 / 60)
+    assert row["minutes_target"] == 16.0 and row["meets_minutes_target"] is False
+    assert row["meets_cpu_target"] is True
+    assert row["floor_minutes"] == pytest.approx((49_745 * 12.0 / 1e3 + 120.0) / 60)
+
+    (row,) = training_targets([_summary(0, three, 659.0, cpu=1.85)], update)
+    assert row["minutes_target"] == 11.0 and row["meets_minutes_target"] is True
+    assert row["meets_cpu_target"] is False
+    assert row["floor_minutes"] is None  # the benchmark timed no 3-seed plain update
+
+    # Not the paper's budget, or a size without a target: reported, not judged.
+    (short,) = training_targets([_summary(0, five, 60.0, episodes=5)], update)
+    assert short["meets_minutes_target"] is None and short["meets_cpu_target"] is None
+    (pair,) = training_targets([_summary(0, (0, 1), 500.0)], None)
+    assert pair["minutes_target"] is None and pair["meets_cpu_target"] is True
+
+
+def test_bench_md_shows_the_training_targets():
+    five = (0, 1, 2, 3, 4)
+    rows = training_targets([_summary(k, five, 1020.0) for k in five], None)
+    text = "\n".join(_training_target_lines(rows))
+    assert "5 seeds <= 16 min, 3 seeds <= 11 min" in text and "CPU >= 190 %" in text
+    assert "| 0, 1, 2, 3, 4 | 100 | 17.0 | 16 | no | 198 % | yes | - |" in text
+
+
 def test_records_of_earlier_runs(bench_json):
+    assert bench_json["td3_training_targets"] == []  # the summary written has no group
     (summary,) = bench_json["td3_last_training"]
     assert summary["seed"] == 0 and summary["file"].endswith("training_summary.json")
     stages = bench_json["stages"]

@@ -14,8 +14,8 @@ how long it waited for a core.
 - :mod:`sts_repro.bench.raw`: raw ``mj_step`` rates from a held posture;
 - :mod:`sts_repro.bench.closed_loop`: closed-loop rates, where a tick's time goes, and
   each controller's cost per call;
-- :mod:`sts_repro.bench.td3`: TD3 env frames per second and update times beside plain
-  batched PyTorch;
+- :mod:`sts_repro.bench.td3`: TD3 env frames per second, update times beside plain
+  batched PyTorch, and the last training run against its targets;
 - :mod:`sts_repro.bench.context`: the machine, the last training runs, stage wall times;
 - :mod:`sts_repro.bench.markdown`: ``BENCH.md``.
 """
@@ -36,7 +36,7 @@ from sts_repro.bench.context import last_training_runs, machine_info, stage_wall
 from sts_repro.bench.markdown import render_markdown
 from sts_repro.bench.raw import held_posture, raw_benchmark
 from sts_repro.bench.settings import BenchError, BenchSettings
-from sts_repro.bench.td3 import td3_benchmark
+from sts_repro.bench.td3 import td3_benchmark, training_targets
 from sts_repro.reference.io import load_reference
 from sts_repro.reference.trajectory import Reference
 from sts_repro.task import SitToStandPhysics
@@ -70,7 +70,8 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     -------
     dict
         What ``bench.json`` holds: ``machine``, ``settings``, ``raw``, ``closed_loop``,
-        ``td3`` (when run), ``td3_last_training``, ``stages``, ``bench_wall_time_s``.
+        ``td3`` (when run), ``td3_last_training``, ``td3_training_targets``, ``stages``,
+        ``bench_wall_time_s``.
     """
     settings = BenchSettings.from_config(cfg["bench"])
     out_dir = Path(str(cfg["paths"]["bench_dir"]))
@@ -96,6 +97,9 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     if settings.td3 and train_cfg is not None:
         result["td3"] = td3_benchmark(train_cfg, settings)
     result["td3_last_training"] = last_training_runs(Path(str(cfg["paths"]["training_dir"])))
+    result["td3_training_targets"] = training_targets(
+        result["td3_last_training"], result.get("td3", {}).get("update")
+    )
     result["stages"] = stage_wall_times(artifacts_dir)
     result["bench_wall_time_s"] = time.perf_counter() - started
 

@@ -6,7 +6,12 @@ from collections.abc import Mapping
 from typing import Any
 
 from sts_repro.bench.closed_loop import NON_LEARNING_TARGET, PROPOSED_TARGET
-from sts_repro.bench.td3 import SEED_GROUP_OVERHEAD_TARGET
+from sts_repro.bench.td3 import (
+    PAPER_EPISODES,
+    SEED_GROUP_OVERHEAD_TARGET,
+    TRAINING_CPU_TARGET,
+    TRAINING_MINUTES_TARGET,
+)
 from sts_repro.report.tables import markdown_table
 
 
@@ -14,6 +19,42 @@ def _fmt(x: float | None, digits: int = 0) -> str:
     if x is None:
         return "-"
     return f"{x:,.{digits}f}"
+
+
+def _verdict(met: bool | None) -> str:
+    return "-" if met is None else ("yes" if met else "no")
+
+
+def _training_target_lines(rows: list[Mapping[str, Any]]) -> list[str]:
+    """The last ``make train``'s groups against the training targets
+    (:func:`sts_repro.bench.td3.training_targets`)."""
+    if not rows:
+        return []
+    targets = ", ".join(f"{k} seeds <= {m:g} min" for k, m in TRAINING_MINUTES_TARGET.items())
+    lines = [
+        "",
+        f"Training targets, on the paper's budget ({PAPER_EPISODES} episodes a seed) in one "
+        f"group: {targets} of training loop; CPU >= {100 * TRAINING_CPU_TARGET:.0f} %. "
+        "Floor: the run's number of updates of plain batched PyTorch of the group's size at "
+        "this benchmark's speed, plus the run's env stepping (the machine's speed drifts "
+        "between the run and the benchmark).",
+        "",
+    ]
+    table = [
+        [
+            ", ".join(str(s) for s in r["group"]),
+            str(r["episodes"]),
+            f"{r['minutes']:.1f}",
+            _fmt(r["minutes_target"], 0),
+            _verdict(r["meets_minutes_target"]),
+            "-" if r["cpu_utilisation"] is None else f"{100 * r['cpu_utilisation']:.0f} %",
+            _verdict(r["meets_cpu_target"]),
+            _fmt(r["floor_minutes"], 1),
+        ]
+        for r in rows
+    ]
+    header = ["group", "episodes", "training min", "target min", "met", "CPU", "CPU met"]
+    return lines + markdown_table([*header, "floor min"], table).splitlines()
 
 
 def render_markdown(result: Mapping[str, Any]) -> str:
@@ -269,6 +310,7 @@ def render_markdown(result: Mapping[str, Any]) -> str:
             ],
             rows,
         ).splitlines()
+    lines += _training_target_lines(result.get("td3_training_targets") or [])
     lines += ["", "## Stage wall times", ""]
     stages = result["stages"]
     if stages["reproduce"]:

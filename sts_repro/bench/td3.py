@@ -30,6 +30,17 @@ SEED_GROUP_OVERHEAD_TARGET = 1.3
 """Target of the update of five seeds in one group: time per seed-update at most this many
 times plain batched PyTorch's."""
 
+PAPER_EPISODES = 100
+"""Training episodes per seed of the paper's budget (Table 7), for which the training
+targets below are set."""
+
+TRAINING_MINUTES_TARGET = {5: 16.0, 3: 11.0}
+"""Targets of a group's training loop on the paper's budget on this 2-core machine:
+minutes, by the number of seeds trained together."""
+
+TRAINING_CPU_TARGET = 1.9
+"""Target of the training loop's CPU utilisation (process CPU time over wall time)."""
+
 
 def _layer_pairs(params: Sequence[torch.Tensor]) -> list[tuple[torch.Tensor, torch.Tensor]]:
     """``[W0, b0, W1, b1, ...]`` -> ``[(W0, b0), (W1, b1), ...]``."""
@@ -284,6 +295,64 @@ def bench_update(
         "results": results,
         "seed_groups": groups,
     }
+
+
+def training_targets(
+    runs: Sequence[Mapping[str, Any]], update: Mapping[str, Any] | None
+) -> list[dict[str, Any]]:
+    """The last ``make train``'s groups against the training targets.
+
+    One row per group (its seeds' ``training_summary.json`` hold the group's times, each
+    up to when that seed finished; the group's last seed is taken):
+    ``minutes`` of training loop and ``cpu_utilisation`` against
+    :data:`TRAINING_MINUTES_TARGET` and :data:`TRAINING_CPU_TARGET` (``None``: no target,
+    for another number of seeds or not the paper's :data:`PAPER_EPISODES`), and
+    ``floor_minutes``: the run's number of updates of :class:`PlainBatchedTD3` of the
+    group's size at this benchmark's speed (``update``, :func:`bench_update`'s result, at
+    the run's torch threads) plus the run's env stepping: the same maths with no framework
+    around it (``None`` when the benchmark did not time that size). The machine's speed
+    drifts between hours, so the floor is a reading of the benchmark's hour, not of the
+    run's.
+    """
+    plain = {
+        (int(g["threads"]), int(g["seeds"])): float(g["plain_ms"])
+        for g in (update or {}).get("seed_groups", [])
+    }
+    # A group's seeds finish within an agent step of each other; its last one is its time.
+    last: dict[tuple[int, ...], Mapping[str, Any]] = {}
+    for run in runs:
+        group = tuple(run.get("group") or ())
+        if group and isinstance(run.get("wall_time_s"), int | float):
+            if group not in last or run["wall_time_s"] > last[group]["wall_time_s"]:
+                last[group] = run
+    rows = []
+    for group, run in last.items():
+        k, minutes = len(group), float(run["wall_time_s"]) / 60.0
+        paper_budget = run.get("episodes") == PAPER_EPISODES
+        target = TRAINING_MINUTES_TARGET.get(k) if paper_budget else None
+        cpu = run.get("cpu_utilisation")
+        plain_ms = plain.get((int(run.get("torch_threads") or 0), k))
+        env_s = (run.get("timing_s") or {}).get("env_s")
+        floor = None
+        if plain_ms is not None and env_s is not None and run.get("updates") is not None:
+            floor = (int(run["updates"]) * plain_ms / 1e3 + float(env_s)) / 60.0
+        rows.append(
+            {
+                "group": list(group),
+                "seeds": k,
+                "episodes": run.get("episodes"),
+                "minutes": minutes,
+                "minutes_target": target,
+                "meets_minutes_target": None if target is None else minutes <= target,
+                "cpu_utilisation": cpu,
+                "cpu_target": TRAINING_CPU_TARGET if paper_budget else None,
+                "meets_cpu_target": None
+                if cpu is None or not paper_budget
+                else float(cpu) >= TRAINING_CPU_TARGET,
+                "floor_minutes": floor,
+            }
+        )
+    return rows
 
 
 def bench_env(env: SitToStandGainEnv, episodes: int = 1, seed: int = 0) -> dict[str, float]:
