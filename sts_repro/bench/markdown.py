@@ -21,6 +21,11 @@ def _fmt(x: float | None, digits: int = 0) -> str:
     return f"{x:,.{digits}f}"
 
 
+def _percent(share: float | None) -> str:
+    """A CPU utilisation (1.0 = one core) as a percentage, ``-`` when absent."""
+    return "-" if share is None else f"{100 * share:.0f} %"
+
+
 def _verdict(met: bool | None) -> str:
     return "-" if met is None else ("yes" if met else "no")
 
@@ -47,14 +52,23 @@ def _training_target_lines(rows: list[Mapping[str, Any]]) -> list[str]:
             f"{r['minutes']:.1f}",
             _fmt(r["minutes_target"], 0),
             _verdict(r["meets_minutes_target"]),
-            "-" if r["cpu_utilisation"] is None else f"{100 * r['cpu_utilisation']:.0f} %",
+            _percent(r["cpu_utilisation"]),
             _verdict(r["meets_cpu_target"]),
             _fmt(r["floor_minutes"], 1),
         ]
         for r in rows
     ]
-    header = ["group", "episodes", "training min", "target min", "met", "CPU", "CPU met"]
-    return lines + markdown_table([*header, "floor min"], table).splitlines()
+    header = [
+        "group",
+        "episodes",
+        "training min",
+        "target min",
+        "met",
+        "CPU",
+        "CPU met",
+        "floor min",
+    ]
+    return lines + markdown_table(header, table).splitlines()
 
 
 def render_markdown(result: Mapping[str, Any]) -> str:
@@ -292,7 +306,7 @@ def render_markdown(result: Mapping[str, Any]) -> str:
                 _fmt(r.get("ms_per_update"), 2),
                 _fmt(r.get("ms_per_seed_update"), 2),
                 _fmt(r.get("wall_time_s"), 1),
-                "-" if r.get("cpu_utilisation") is None else f"{100 * r['cpu_utilisation']:.0f} %",
+                _percent(r.get("cpu_utilisation")),
             ]
             for r in runs
         ]
