@@ -4,7 +4,7 @@
 #   make bench ARGS="bench.repeats=9 bench.td3=false"
 #   make bench ARGS="bench.only=[pid,proposed]"
 defaults:
-  - /schema/bench@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/bench@_here_   # the keys and their types: sts_repro/config/bench.py
   - _self_
   - plant: default
   - paths: default

@@ -3,7 +3,7 @@
 # artifacts/report/REPORT.md. The claim tolerances decide "reproduced" against "partly"
 # (see sts_repro/report/claims.py), e.g. `make report ARGS="report.claims.improvement_pp=10"`.
 defaults:
-  - /schema/report@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/report@_here_   # the keys and their types: sts_repro/config/report.py
   - _self_
   - paths: default
   - plant: default          # the torque floor (Table 8's "required" row, claim C3)

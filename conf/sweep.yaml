@@ -6,7 +6,7 @@
 # controllers.pid.kp.hip=250 changes both stages.
 # On a cluster: ARGS="hydra/launcher=submitit_slurm hydra.launcher.partition=<name>"
 defaults:
-  - /schema/sweep@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/sweep@_here_   # the keys and their types: sts_repro/config/sweep.py
   - _self_
   - plant: default
   - paths: default

@@ -7,7 +7,7 @@
 # A grid of configs, one process (all seeds) per config, each in its own folder:
 #   make train ARGS="--multirun td3.tau=0.005,0.01 train.out_dir='${paths.training_dir}/tau_${td3.tau}' hydra.launcher.n_jobs=1"
 defaults:
-  - /schema/train@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/train@_here_   # the keys and their types: sts_repro/config/train.py
   - _self_
   - plant: default
   - paths: default

@@ -7,7 +7,7 @@
 #   make tune ARGS="tune.trials=20 env.duration_s=2"
 defaults:
   - train                   # the training environment, reward and controller
-  - /schema/tune@_here_     # the keys and their types: sts_repro/config.py
+  - /schema/tune@_here_     # the keys and their types: sts_repro/config/tune.py
   - _self_
 
 tune:

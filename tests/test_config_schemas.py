@@ -1,4 +1,4 @@
-"""The config schemas (sts_repro/config.py): every node typed, bad keys and values named by
+"""The config schemas (sts_repro/config/): every node typed, bad keys and values named by
 their full key, the agent step and the error bound in one place."""
 
 import shutil

@@ -1,7 +1,7 @@
 # LQR benchmark, paper Table 6: per joint, x = [e, de], J e'' = u, u = -K x,
 # K from the Riccati equation with Q = diag(q_pos, q_vel), R = r.
 defaults:
-  - /schema/controller/lqr@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/controller/lqr@_here_   # the keys and their types: sts_repro/config/controller.py
   - _self_
 
 _target_: sts_repro.controllers.lqr.LQR

@@ -1,6 +1,6 @@
 # RBF-MFAC benchmark (the paper's "MFAC", Sec. 3.1-3.3) with its Table 6 gains.
 defaults:
-  - /schema/controller/rbf_mfac@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/controller/rbf_mfac@_here_   # the keys and their types: sts_repro/config/controller.py
   - _self_
 
 _target_: sts_repro.controllers.rbf_mfac.RBFMFAC

@@ -1,6 +1,6 @@
 # PID benchmark, paper Table 6: u = Kp e + Ki int(e) + Kd de, e = q_ref - q.
 defaults:
-  - /schema/controller/pid@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/controller/pid@_here_   # the keys and their types: sts_repro/config/controller.py
   - _self_
 
 _target_: sts_repro.controllers.pid.PID

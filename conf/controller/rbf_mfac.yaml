@@ -1,6 +1,6 @@
 # Proposed controller at its nominal gains (paper Table 5), without TD3 scaling.
 defaults:
-  - /schema/controller/rbf_mfac@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/controller/rbf_mfac@_here_   # the keys and their types: sts_repro/config/controller.py
   - _self_
 
 _target_: sts_repro.controllers.rbf_mfac.RBFMFAC

@@ -2,7 +2,7 @@
 # u = u_eq - k sat(s / phi), u_eq = M (qdd_ref - lam de) + b from the plant's
 # symmetric closed-loop tree model (no seat contact).
 defaults:
-  - /schema/controller/smc@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/controller/smc@_here_   # the keys and their types: sts_repro/config/controller.py
   - _self_
 
 _target_: sts_repro.controllers.smc.SMC

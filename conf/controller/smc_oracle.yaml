@@ -3,7 +3,7 @@
 # are smc.yaml's.
 defaults:
   - smc
-  - /schema/controller/smc_oracle@_here_   # smc's keys and model_source: sts_repro/config.py
+  - /schema/controller/smc_oracle@_here_   # smc's keys and model_source: sts_repro/config/controller.py
   - _self_
 
 name: smc_oracle

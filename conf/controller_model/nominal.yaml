@@ -9,7 +9,7 @@
 # the nominal one is then a model mismatch: `plant.subject.mass_kg=95` changes the plant,
 # not this model.
 defaults:
-  - /schema/controller_model@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/controller_model@_here_   # the keys and their types: sts_repro/config/uncertainty_models.py
   - /plant@plant: default             # the nominal person: conf/plant/default.yaml
   - _self_
 

@@ -2,7 +2,7 @@
 # joint: null means no disturbance. Positive magnitudes act in the joint's positive
 # (flexion / dorsiflexion) direction.
 defaults:
-  - /schema/disturbance@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/disturbance@_here_   # the keys and their types: sts_repro/config/episode.py
   - _self_
 
 joint: null            # hip | knee | ankle

@@ -1,6 +1,6 @@
 # Closed-loop runs of the evaluation, the disturbance sweep and the benchmark.
 defaults:
-  - /schema/evaluation@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/evaluation@_here_   # the keys and their types: sts_repro/config/episode.py
   - _self_
 
 reference_path: ${paths.reference_dir}/reference.npz   # run `make reference` first

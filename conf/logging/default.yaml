@@ -1,7 +1,7 @@
 # rerun recordings and off-screen videos (sts_repro/logging). Output directories are
 # paths.rerun_dir and paths.video_dir.
 defaults:
-  - /schema/logging@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/logging@_here_   # the keys and their types: sts_repro/config/outputs.py
   - _self_
 
 enabled: true            # write the stage's .rrd under paths.rerun_dir

@@ -1,7 +1,7 @@
 # Where stages read and write. Relative paths resolve against the directory `make` runs in
 # (Hydra does not change directory: version_base=None, hydra.job.chdir=false).
 defaults:
-  - /schema/paths@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/paths@_here_   # the keys and their types: sts_repro/config/outputs.py
   - _self_
 
 artifacts_dir: artifacts

@@ -1,6 +1,6 @@
 # The human + exoskeleton plant. Every number's source is in sts_repro/model/README.md.
 defaults:
-  - /schema/plant@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/plant@_here_   # the keys and their types: sts_repro/config/plant.py
   - _self_
 
 subject:

@@ -1,6 +1,6 @@
 # An OpenSim inverse-kinematics .mot file as the source (sts_repro/reference/opensim.py).
 defaults:
-  - /schema/reference/opensim@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/reference/opensim@_here_   # the keys and their types: sts_repro/config/reference.py
   - common
   - _self_
 

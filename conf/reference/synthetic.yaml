@@ -2,7 +2,7 @@
 # balanced on the plant (sts_repro/reference/synthetic.py). Angles in degrees, times as
 # fractions of the cycle; the README's reproduction notes give the source of each value.
 defaults:
-  - /schema/reference/synthetic@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/reference/synthetic@_here_   # the keys and their types: sts_repro/config/reference.py
   - common
   - _self_
 

@@ -1,6 +1,6 @@
 # Ideal sensing: every controller sees the true joint angles and velocities.
 defaults:
-  - /schema/sensing@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/sensing@_here_   # the keys and their types: sts_repro/config/uncertainty_models.py
   - _self_
 
 counts_per_rev: null         # encoder counts per revolution; null: exact angles

@@ -1,7 +1,7 @@
 # TD3 gain scheduler: the paper's Table 7 where it gives a value; otherwise a stated choice.
 # Three independent agents (hip, knee, ankle), one TorchRL ("agents",) group.
 defaults:
-  - /schema/td3@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/td3@_here_   # the keys and their types: sts_repro/config/td3.py
   - _self_
 
 network: agent_group_mlp    # agent_group_mlp (batched baddbmm MLP) | multiagent_mlp (TorchRL MultiAgentMLP); same maths

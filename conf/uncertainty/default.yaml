@@ -3,7 +3,7 @@
 # closed loop's config (conf/uncertainty.yaml, which is the evaluation's). A cell is one
 # rollout: axis x level x controller x subject (x TD3 seed).
 defaults:
-  - /schema/uncertainty@_here_   # the keys and their types: sts_repro/config.py
+  - /schema/uncertainty@_here_   # the keys and their types: sts_repro/config/uncertainty.py
   - /population@population: nhanes
   - _self_
 
