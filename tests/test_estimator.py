@@ -144,7 +144,8 @@ def test_the_record_is_the_laws_estimate_at_each_tick(tmp_path):
 
 @pytest.mark.slow
 def test_rerun_holds_the_estimator_series(tmp_path):
-    from sts_repro.logging.recording import entity_components, write_evaluation_recording
+    from sts_repro.logging.recording import entity_components
+    from sts_repro.logging.rollout import write_evaluation_recording
 
     run = planted_rollout()
     path = write_evaluation_recording(tmp_path / "e.rrd", [run])

@@ -10,18 +10,16 @@ import rerun as rr  # noqa: E402
 from rerun.chunk import RrdReader  # noqa: E402
 
 from sts_repro.joints import JOINTS, SIDES  # noqa: E402
+from sts_repro.logging.blueprints import reference_blueprint, training_blueprint  # noqa: E402
 from sts_repro.logging.recording import (  # noqa: E402
-    GAINS,
     RecordingInputError,
     entity_components,
-    log_reference,
-    log_training_episodes,
-    log_training_steps,
     recording,
-    reference_blueprint,
-    training_blueprint,
-    write_evaluation_recording,
 )
+from sts_repro.logging.reference import log_reference  # noqa: E402
+from sts_repro.logging.rollout import write_evaluation_recording  # noqa: E402
+from sts_repro.logging.series import GAINS  # noqa: E402
+from sts_repro.logging.training import log_training_episodes, log_training_steps  # noqa: E402
 from sts_repro.logging.video import (  # noqa: E402
     RenderBackendError,
     frame_indices,

@@ -37,7 +37,7 @@ from sts_repro.evaluation.metrics import (
     t_interval,
 )
 from sts_repro.evaluation.rollout import Rollout, centre_of_pressure, simulate
-from sts_repro.logging.recording import write_evaluation_recording
+from sts_repro.logging.rollout import write_evaluation_recording
 from sts_repro.logging.video import render_rollout_video
 from sts_repro.reference.io import load_reference
 from sts_repro.reference.trajectory import Reference

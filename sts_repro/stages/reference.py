@@ -41,7 +41,9 @@ from matplotlib.figure import Figure
 from sts_repro.artifacts import atomic_write
 from sts_repro.ground import CentreOfPressure, reference_centre_of_pressure
 from sts_repro.joints import JOINTS
-from sts_repro.logging.recording import log_reference, recording, reference_blueprint
+from sts_repro.logging.blueprints import reference_blueprint
+from sts_repro.logging.recording import recording
+from sts_repro.logging.reference import log_reference
 from sts_repro.reference.io import ReferenceDataError, save_reference
 from sts_repro.reference.opensim import OpenSimSettings, opensim_kinematics
 from sts_repro.reference.phases import PhaseRule, detect_phase_events, label_phases

@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 from sts_repro.artifacts import write_csv
 from sts_repro.evaluation.metrics import ROBUSTNESS_COLUMNS, rollout_metrics
 from sts_repro.evaluation.rollout import Rollout
-from sts_repro.logging.recording import write_sweep_recording
+from sts_repro.logging.sweep import write_sweep_recording
 from sts_repro.report.figures import sweep_figure
 from sts_repro.report.tables import write_table10
 from sts_repro.stages.evaluate import (

@@ -25,12 +25,9 @@ from omegaconf import OmegaConf
 
 from sts_repro.artifacts import write_csv, write_json
 from sts_repro.joints import JOINTS
-from sts_repro.logging.recording import (
-    log_training_episodes,
-    log_training_steps,
-    recording,
-    training_blueprint,
-)
+from sts_repro.logging.blueprints import training_blueprint
+from sts_repro.logging.recording import recording
+from sts_repro.logging.training import log_training_episodes, log_training_steps
 from sts_repro.model.population import sample_population
 from sts_repro.reference.trajectory import Reference
 from sts_repro.report.figures import training_figure
