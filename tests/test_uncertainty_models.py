@@ -15,12 +15,8 @@ from sts_repro.controllers.lqr import design_inertia
 from sts_repro.model.anthropometry import PlantConfigError
 from sts_repro.model.builder import build_model
 from sts_repro.reference.trajectory import Reference
-from sts_repro.task import (
-    ClosedLoop,
-    Disturbance,
-    SitToStandPhysics,
-    _gather_sensed_state_and_hold_human,
-)
+from sts_repro.task import ClosedLoop, Disturbance, SitToStandPhysics
+from sts_repro.task.tick import _gather_sensed_state_and_hold_human
 
 from .conftest import JointPD, compose_config
 from .test_bad_input import artifacts, evaluate_fails  # noqa: F401 - the module's fixture

@@ -133,7 +133,7 @@ class Rollout:
     arm_torque : (K, 4) the human's arm servos' torques (shoulders, then elbows, right
         first), Nm, for :func:`centre_of_pressure` (not in the ``.npz``).
     human_torque : (K, 2, 3) a helping person's joint torques over the tick ending at
-        ``t`` (:class:`~sts_repro.task.HumanAssist`), Nm, for :func:`centre_of_pressure`
+        ``t`` (:class:`~sts_repro.task.human.HumanAssist`), Nm, for :func:`centre_of_pressure`
         (not in the ``.npz``; not the exoskeleton's), or ``None`` for a passive person.
     qvel : (K, nv) MuJoCo ``qvel``, for :func:`centre_of_pressure` (not in the ``.npz``).
     cop : where the ground pushed on the feet (:func:`centre_of_pressure`), when found.
@@ -388,7 +388,7 @@ def replay_inputs(
     exoskeleton's and the human servos'; tick ``k`` ran with ``ctrl[k + 1]``), and
     ``qfrc_applied(k)``, the ``(nv,)`` joint torques from outside the actuators over tick
     ``k``: the disturbance while it was on, and the torque of a helping person
-    (:class:`~sts_repro.task.HumanAssist`).
+    (:class:`~sts_repro.task.human.HumanAssist`).
     """
     if rollout.qvel is None or rollout.trunk_torque is None:
         raise ValueError(f"rollout {rollout.run_name!r} has no qvel or trunk torque to replay")
