@@ -14,20 +14,20 @@ from tensordict import TensorDict
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, check_env_specs, set_exploration_type
 
-from sts_repro.rl.agents import (
+from sts_repro.rl.agents import build_td3
+from sts_repro.rl.networks import (
     ACTION_KEY,
     OBSERVATION_KEY,
     AgentGroupMLP,
-    DecayingGaussianNoise,
     TD3ConfigError,
     action_spec,
     agent_group_specs,
     agent_mlp_forward,
     agent_mlp_forward_numpy,
-    build_td3,
     make_agent_network,
     network_layers,
 )
+from sts_repro.rl.noise import DecayingGaussianNoise
 from sts_repro.rl.replay import ArrayActor, SeedGroupReplay, random_transitions
 
 from .conftest import compose_config

@@ -10,7 +10,7 @@ import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 
-from sts_repro.rl.agents import TD3ConfigError, build_td3, make_critic
+from sts_repro.rl.agents import build_td3, make_critic
 from sts_repro.rl.checkpoint import TrainingError
 from sts_repro.rl.env import (
     EnvConfigError,
@@ -20,6 +20,7 @@ from sts_repro.rl.env import (
     reward_terms,
     tracking_signals,
 )
+from sts_repro.rl.networks import TD3ConfigError
 from sts_repro.rl.replay import random_transitions
 from sts_repro.rl.seeds import SeedStreams
 from sts_repro.rl.training import UpdateSettings, uniform_actions

@@ -14,16 +14,16 @@ import numpy as np
 import torch
 
 from sts_repro.bench.settings import BenchSettings
-from sts_repro.rl.agents import (
+from sts_repro.rl.agents import build_td3
+from sts_repro.rl.env import ACTION_DIM, N_AGENTS, SitToStandGainEnv, make_gain_env
+from sts_repro.rl.networks import (
     ACTION_KEY,
     NETWORK_KINDS,
     OBSERVATION_KEY,
     REWARD_KEY,
     TERMINATED_KEY,
     agent_mlp_forward,
-    build_td3,
 )
-from sts_repro.rl.env import ACTION_DIM, N_AGENTS, SitToStandGainEnv, make_gain_env
 from sts_repro.rl.replay import SeedGroupReplay, random_transitions
 
 SEED_GROUP_OVERHEAD_TARGET = 1.3
@@ -51,7 +51,7 @@ class PlainBatchedTD3:
     """The same TD3 update written as plain batched PyTorch: a benchmark reference only.
 
     Critics of all agents and both heads are one weight stack ``(2 n, in, out)``; every
-    layer is one ``baddbmm`` (:func:`~sts_repro.rl.agents.agent_mlp_forward`, the
+    layer is one ``baddbmm`` (:func:`~sts_repro.rl.networks.agent_mlp_forward`, the
     training network's forward). Same schedule as :meth:`TD3Agents.update` (critics every
     call; actor and Polyak targets every ``policy_delay``-th call), same initialisation,
     fused Adam. Training uses TorchRL's ``TD3Loss``; this class only shows how much of an

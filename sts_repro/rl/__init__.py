@@ -1,9 +1,14 @@
 """The TD3 supervisory gain scheduler (paper Sec. 3.4), trained with TorchRL.
 
-- :mod:`sts_repro.rl.agents`: the three agents (hip, knee, ankle) of every seed as one
-  TorchRL ``("agents",)`` group: actors, twin critics, exploration, ``TD3Loss``,
-  ``SoftUpdate``, each seed's slice of the group, and the per-agent MLP forward (torch
-  for training, numpy for inference);
+- :mod:`sts_repro.rl.networks`: the per-agent MLPs of an agent group (torch for training,
+  numpy for inference), the group's keys and specs;
+- :mod:`sts_repro.rl.noise`: the exploration noise;
+- :mod:`sts_repro.rl.td3_loss`: TorchRL's ``TD3Loss`` for a group of several seeds, both
+  critics in one forward, and the fused ``SoftUpdate``;
+- :mod:`sts_repro.rl.agent_group`: the three agents (hip, knee, ankle) of every seed as one
+  TorchRL ``("agents",)`` group: one TD3 update of all seeds, each seed's slice of it;
+- :mod:`sts_repro.rl.agents`: building that group from the ``td3`` config (actors, twin
+  critics, exploration, loss, Adam, ``SoftUpdate``);
 - :mod:`sts_repro.rl.seeds`: each seed's random streams;
 - :mod:`sts_repro.rl.env`: the TorchRL env around the dm-control ``SitToStand`` task with
   the RBF-MFAC controller inside (observation Eq. 25, actions Eqs. 26-29, reward Eq. 30);

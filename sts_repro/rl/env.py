@@ -68,7 +68,7 @@ from torchrl.envs import EnvBase
 from sts_repro.controllers import build_controller
 from sts_repro.joints import JOINTS
 from sts_repro.reference.io import load_reference
-from sts_repro.rl.agents import AGENTS, agent_group_specs
+from sts_repro.rl.networks import AGENTS, agent_group_specs
 from sts_repro.task import SitToStand, SitToStandPhysics, make_environment
 
 OBSERVATION_NAMES: tuple[str, ...] = (

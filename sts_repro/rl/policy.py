@@ -9,7 +9,7 @@ actor of each agent (no exploration noise),
 .. math:: u_j = \\tanh\\big(\\cdots \\sigma(s_j W^{(j)}_1 + b^{(j)}_1) \\cdots W^{(j)}_L
           + b^{(j)}_L\\big),
 
-through :func:`sts_repro.rl.agents.agent_mlp_forward_numpy`, about 20 microseconds per
+through :func:`sts_repro.rl.networks.agent_mlp_forward_numpy`, about 20 microseconds per
 call for three 6-128-128-3 agents.
 """
 
@@ -25,8 +25,9 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from sts_repro.rl.agents import agent_mlp_forward_numpy, make_actor, network_layers
+from sts_repro.rl.agents import make_actor
 from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, OBSERVATION_NAMES, agent_observation
+from sts_repro.rl.networks import agent_mlp_forward_numpy, network_layers
 
 POLICY_FORMAT = "sts_repro.td3_gain_scheduler/1"
 

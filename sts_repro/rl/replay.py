@@ -18,13 +18,13 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage
 
-from sts_repro.rl.agents import (
+from sts_repro.rl.agent_group import TD3Agents
+from sts_repro.rl.networks import (
     ACTION_KEY,
     DONE_KEY,
     OBSERVATION_KEY,
     REWARD_KEY,
     TERMINATED_KEY,
-    TD3Agents,
 )
 
 TRANSITION_KEYS = (
