@@ -42,6 +42,7 @@ train:
   resume: true                # continue from <out_dir>/checkpoint.pt when it exists
   average_window: 5           # average_reward window (MATLAB ScoreAveragingWindowLength default)
   torch_threads: 2            # both cores of this machine for the one process
+  log_every_episodes: 10      # one log line per this many episodes of all seeds together (and after the last)
 
 env:
   control_timestep_s: ${episode.control_timestep_s}   # Table 7 sample time: 20 physics ticks at 1 kHz

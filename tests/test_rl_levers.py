@@ -23,7 +23,8 @@ from sts_repro.rl.env import (
 from sts_repro.rl.networks import TD3ConfigError
 from sts_repro.rl.replay import random_transitions
 from sts_repro.rl.seeds import SeedStreams
-from sts_repro.rl.training import UpdateSettings, uniform_actions
+from sts_repro.rl.train_settings import UpdateSettings
+from sts_repro.rl.training import uniform_actions
 
 from .test_rl_env import artifacts, train_cfg  # noqa: F401  (the module fixture)
 

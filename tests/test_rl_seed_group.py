@@ -12,7 +12,8 @@ from omegaconf import OmegaConf
 from sts_repro.rl import training
 from sts_repro.rl.agents import build_td3
 from sts_repro.rl.env import SitToStandGainEnv
-from sts_repro.rl.training import TrainSettings, train
+from sts_repro.rl.train_settings import TrainSettings
+from sts_repro.rl.training import train
 from sts_repro.stages.train import run
 
 from .conftest import CONF_DIR, compose_config

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import shutil
 
 import numpy as np
@@ -15,6 +16,7 @@ from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
 
 from sts_repro.rl.agents import make_actor
+from sts_repro.rl.checkpoint import TrainingError
 from sts_repro.rl.policy import (
     PolicyFileError,
     expected_actor_shapes,
@@ -23,7 +25,6 @@ from sts_repro.rl.policy import (
     load_policy,
     read_policy_meta,
 )
-from sts_repro.rl.training import TrainingError
 from sts_repro.stages.train import run
 
 from .conftest import CONF_DIR
@@ -132,6 +133,21 @@ def test_rerun_resumes_from_the_checkpoint_and_matches_an_uninterrupted_run(
     b = torch.load(tmp_path / "straight" / "seed_0" / "policy.pt", weights_only=True)
     for key in a:
         torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+
+
+def test_the_log_gets_one_line_per_n_episodes_of_all_seeds_and_one_after_the_last(
+    reference_path, tmp_path, caplog
+):
+    # 2 seeds x 3 episodes = 6 episodes, a line every 4: after episode 4 and after 6.
+    caplog.set_level(logging.INFO, logger="sts_repro")
+    overrides = ("train.seeds=[0,1]", "train.episodes=3", "train.log_every_episodes=4")
+    run(tiny_cfg(reference_path, tmp_path, *overrides))
+    info = [r.getMessage() for r in caplog.records if r.levelno >= logging.INFO]
+    lines = [m for m in info if m.startswith("[train] ")]
+    assert [line.split()[2] for line in lines] == ["4/6", "6/6"], lines
+    assert "of the last 4:" in lines[0] and "of the last 2:" in lines[1], lines
+    # The per-seed episode lines are DEBUG only.
+    assert not [m for m in info if re.match(r"\[train seed \d+\] episode", m)], info
 
 
 def test_another_seed_explores_differently_and_is_recorded_to_rerun(

@@ -36,6 +36,7 @@ class TrainConfig:
     resume: bool
     average_window: int
     torch_threads: int
+    log_every_episodes: int  # one log line per this many episodes of all seeds
     # none | population: each episode on a subject drawn from `population` (domain
     # randomisation; sts_repro/rl/randomize.py)
     randomize: str = "none"

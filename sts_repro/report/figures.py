@@ -51,7 +51,7 @@ from sts_repro.report.tables import (
     prepare_robustness,
     table_controllers,
 )
-from sts_repro.rl.training import CURVE_COLUMNS
+from sts_repro.rl.seed_group import CURVE_COLUMNS
 
 RIGHT = 0  # side index plotted (SIDES = right, left)
 _PLAIN = FuncFormatter(lambda value, _: f"{value:g}")

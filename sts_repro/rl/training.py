@@ -1,14 +1,14 @@
 r"""TD3 training of the gain-scheduling agents of several seeds at once: the loop, top to bottom.
 
 The seeds (``train.seeds``, the proposed controller's) train in one process as one agent
-group of ``K x 3`` agents (:mod:`sts_repro.rl.agents`), each seed with its own dm-control
+group of ``K x 3`` agents (:mod:`sts_repro.rl.agent_group`), each seed with its own dm-control
 task, its own random streams (:mod:`sts_repro.rl.seeds`) and its own column of the replay
 storage (:class:`~sts_repro.rl.replay.SeedGroupReplay`). The seeds take their agent
 steps in lockstep; per agent step ``t``:
 
 1. act: every seed's :math:`a_t = \mathrm{clip}(\mu_\theta(s_t) + \sigma_t \epsilon, -1, 1)`
    in one call of the group's actor with
-   :class:`~sts_repro.rl.agents.DecayingGaussianNoise`, then
+   :class:`~sts_repro.rl.noise.DecayingGaussianNoise`, then
    :math:`\sigma_{t+1} = \sigma_t (1 - d)`; for the first ``td3.init_random_frames``
    agent steps instead :math:`a_t \sim U[-1, 1]^{3 \times 3}` from the seed's
    exploration stream, sigma held (TorchRL's sota td3 warm-up; 0, the paper's, none);
@@ -49,6 +49,10 @@ episode's stored actions (the episodes are deterministic). A seed's state writte
 another config or by other code is not resumed: that seed starts afresh. The stage's
 artifacts (policy, curve, Fig. 14, recording) are written by :mod:`sts_repro.stages.train`.
 
+**Bookkeeping** (each seed's record and result, the resumable seeds and their groups, the
+clock, the progress bar and log lines, the curve) is :mod:`sts_repro.rl.seed_group`; the
+settings the loop reads are :mod:`sts_repro.rl.train_settings`.
+
 **Test hook** (off by default): with ``STS_REPRO_KILL_AT_CHECKPOINT=N`` in the
 environment, the process sends itself ``SIGKILL`` right after writing its ``N``-th
 checkpoint, so that a kill-and-resume test kills at a known point instead of racing the
@@ -57,143 +61,32 @@ trainer (``tests/test_kill_resume.py``).
 
 from __future__ import annotations
 
-import logging
 import os
 import signal
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 import torch
+from tqdm.contrib.logging import logging_redirect_tqdm
 
-from sts_repro.controllers.schedule import gain_scale_from_action
-from sts_repro.joints import JOINTS
-from sts_repro.rl.agents import build_td3
-from sts_repro.rl.checkpoint import (
-    CHECKPOINT_FILE,
-    TIMING_KEYS,
-    TrainingError,
-    TrainingProgress,
-    config_fingerprint,
-    load_checkpoint,
-    save_checkpoint,
-)
-from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, make_gain_env
-from sts_repro.rl.randomize import subject_sampled_env
+from sts_repro.rl.agent_group import TD3Agents
+from sts_repro.rl.checkpoint import CHECKPOINT_FILE, load_checkpoint, save_checkpoint
+from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM
 from sts_repro.rl.replay import ArrayActor, SeedGroupReplay
+from sts_repro.rl.seed_group import (
+    RunReport,
+    SeedGroup,
+    TrainedSeed,
+    lockstep_seeds,
+    resumable_states,
+)
+from sts_repro.rl.train_settings import TrainSettings, UpdateSettings
 
 KILL_AT_CHECKPOINT_ENV = "STS_REPRO_KILL_AT_CHECKPOINT"
 """Environment variable of the test hook: ``SIGKILL`` after this process's N-th checkpoint."""
-
-CURVE_COLUMNS = ("episode", "joint", "reward", "average_reward")
-"""Columns of ``training_curve.csv`` (one row per episode and joint)."""
-
-logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class TrainSettings:
-    """The ``train`` config node.
-
-    Attributes
-    ----------
-    seeds : the seeds trained together (``train.seeds``, by default the proposed
-        controller's ``scheduler.seeds``).
-    episodes : training episodes per seed (paper Table 7: 100).
-    checkpoint_every : write ``checkpoint.pt`` every this many episodes of a seed.
-    resume : continue from ``checkpoint.pt`` when it exists.
-    average_window : episodes in the ``average_reward`` moving mean (MATLAB's
-        ``ScoreAveragingWindowLength``, default 5).
-    torch_threads : ``torch.set_num_threads`` for the run.
-    out_dir : the checkpoint goes here, each seed's artifacts to ``seed_<k>/``.
-    max_episode_steps : optional cap on agent steps per episode (``None``: the whole
-        reference; 500 for 10 s).
-    """
-
-    seeds: tuple[int, ...]
-    episodes: int
-    checkpoint_every: int
-    resume: bool
-    average_window: int
-    torch_threads: int
-    out_dir: Path
-    max_episode_steps: int | None
-
-    @classmethod
-    def from_config(cls, cfg: Mapping[str, Any]) -> TrainSettings:
-        """From the ``train`` node of ``conf/train.yaml``
-        (:class:`sts_repro.config.TrainStageConfig`)."""
-        node = cfg["train"]
-        settings = cls(
-            seeds=tuple(node["seeds"]),
-            episodes=node["episodes"],
-            checkpoint_every=node["checkpoint_every"],
-            resume=node["resume"],
-            average_window=node["average_window"],
-            torch_threads=node["torch_threads"],
-            out_dir=Path(node["out_dir"]),
-            max_episode_steps=node["max_episode_steps"],
-        )
-        if not settings.seeds or len(set(settings.seeds)) != len(settings.seeds):
-            raise TrainingError(f"train.seeds={list(settings.seeds)}: need distinct seeds")
-        for name in ("episodes", "checkpoint_every", "average_window", "torch_threads"):
-            if getattr(settings, name) < 1:
-                raise TrainingError(f"train.{name}={getattr(settings, name)} must be >= 1")
-        return settings
-
-    def seed_dir(self, seed: int) -> Path:
-        """Where seed ``seed``'s artifacts go."""
-        return self.out_dir / f"seed_{seed}"
-
-
-@dataclass(frozen=True)
-class UpdateSettings:
-    """The ``td3`` values the loop itself reads (the agents read the rest)."""
-
-    batch_size: int
-    learning_starts: int
-    updates_per_step: int
-    buffer_size: int
-    init_random_frames: int = 0
-
-    @classmethod
-    def from_config(cls, td3: Mapping[str, Any], max_steps: int) -> UpdateSettings:
-        batch_size = int(td3["batch_size"])
-        random_frames = int(td3.get("init_random_frames", 0))
-        settings = cls(
-            batch_size=batch_size,
-            learning_starts=max(int(td3["learning_starts"]), batch_size, random_frames),
-            updates_per_step=int(td3["updates_per_step"]),
-            buffer_size=int(td3["buffer_size"]),
-            init_random_frames=random_frames,
-        )
-        if settings.init_random_frames < 0:
-            raise TrainingError(f"td3.init_random_frames={random_frames} must be >= 0")
-        if settings.updates_per_step < 0:
-            raise TrainingError(f"td3.updates_per_step={settings.updates_per_step} must be >= 0")
-        if settings.buffer_size < max_steps:
-            # A checkpoint taken mid-episode replays that episode's actions from storage.
-            raise TrainingError(
-                f"td3.buffer_size={settings.buffer_size} must hold an episode "
-                f"({max_steps} agent steps)"
-            )
-        return settings
-
-
-@dataclass
-class TrainedSeed:
-    """One seed's result, what the stage writes: its record, its actor (``policy.pt``),
-    the exploration std it ended with and the seeds it trained beside."""
-
-    seed: int
-    progress: TrainingProgress
-    actor_state: dict[str, torch.Tensor]
-    final_noise_std: float
-    group: tuple[int, ...]
 
 
 def train(
@@ -219,234 +112,126 @@ def train(
     """
     ckpt_path = settings.out_dir / CHECKPOINT_FILE
     saved = load_checkpoint(ckpt_path) if settings.resume and ckpt_path.exists() else {}
-    resumed = {}
-    for seed in settings.seeds:
-        state = saved.pop(seed, None)
-        if state is None:
-            continue
-        if state.get("fingerprint") != config_fingerprint(cfg, seed):
-            logger.warning(
-                "[train seed %d] its state in %s was written for another config or code "
-                "(td3/env/controller/plant/seed/reference/source): starting afresh",
-                seed,
-                ckpt_path,
-            )
-            continue
-        done = int(state["progress"]["episodes_done"])
-        if done > settings.episodes:
-            raise TrainingError(
-                f"{ckpt_path}: seed {seed} has {done} episodes, more than "
-                f"train.episodes={settings.episodes}"
-            )
-        resumed[seed] = state
-        logger.info("[train seed %d] resumed from %s after episode %d", seed, ckpt_path, done)
-
-    by_step: dict[int, list[int]] = {}
-    for seed in settings.seeds:
-        steps = resumed[seed]["progress"]["step_log"]["n"] if seed in resumed else 0
-        by_step.setdefault(int(steps), []).append(seed)
+    resumed = resumable_states(cfg, settings, saved, ckpt_path)
     # Building the groups validates the config: a refused run leaves no empty folder.
     groups = [
-        _SeedGroup(cfg, settings, seeds, [resumed.get(s) for s in seeds], subjects)
-        for seeds in by_step.values()
+        SeedGroup(cfg, settings, seeds, [resumed.get(s) for s in seeds], subjects)
+        for seeds in lockstep_seeds(settings.seeds, resumed)
     ]
     settings.out_dir.mkdir(parents=True, exist_ok=True)
     # Every seed's latest state; the file also keeps the seeds this run does not train.
     states: dict[int, Any] = {**saved, **resumed}
-    trained = {result.seed: result for g in groups for result in g.run(states, ckpt_path)}
+    report = RunReport(settings, groups)
+    try:
+        with logging_redirect_tqdm():  # log lines above the bar, not through it
+            trained = {r.seed: r for g in groups for r in run_group(g, states, ckpt_path, report)}
+    finally:
+        report.close()
     return [trained[seed] for seed in settings.seeds]
 
 
-class _GroupClock:
-    """Wall time, process CPU time and per-part timing of a group's loop, added to what
-    each seed had before (a resumed run's earlier parts)."""
+def run_group(
+    group: SeedGroup, states: dict[int, Any], ckpt_path: Path, report: RunReport
+) -> list[TrainedSeed]:
+    """Train until every seed of ``group`` has done its episodes; ``states`` (every seed's
+    latest checkpoint entry) is updated and saved to ``ckpt_path`` on the way."""
+    agents, replay, envs, update = group.agents, group.replay, group.envs, group.update_settings
+    act = ArrayActor(agents, OBS_DIM)
+    samplers = [s.sampling for s in agents.streams]
+    obs = group.start_episodes()
+    next_obs = obs.copy()
+    reward = np.zeros((group.n_seeds, N_AGENTS), dtype=np.float32)
+    terminated = np.zeros(group.n_seeds, dtype=bool)
+    clock, timing = time.perf_counter, group.clock.timing
+    kill_at_checkpoint = int(os.environ.get(KILL_AT_CHECKPOINT_ENV, "0"))
+    checkpoints_written = 0
+    for i in range(group.n_seeds):
+        if group.progress[i].episodes_done == group.settings.episodes:
+            group.finish(i, states)
 
-    def __init__(self, progress: Sequence[TrainingProgress]) -> None:
-        self.timing = dict.fromkeys(TIMING_KEYS, 0.0)
-        self.before = [(p.elapsed_s, p.cpu_s, dict(p.timing_s)) for p in progress]
-        self.started, self.cpu_started = time.perf_counter(), time.process_time()
+    while group.running():
+        # A finished seed is still acted for, stored (its stale arrays) and updated, the
+        # batched actor and update having no per-seed switch, but its env is not
+        # stepped and nothing of it is recorded: its result was taken when it finished.
+        running = group.running()
+        t0 = clock()
+        sigma = float(agents.noise.sigma)
+        warm_up = group.progress[running[0]].step_log.n < update.init_random_frames
+        action = explore(agents, act, obs, warm_up)
+        t1 = clock()
+        for i in running:
+            next_obs[i], reward[i], terminated[i] = envs[i].step_arrays(action[i])
+        t2 = clock()
+        replay.write(obs, action, reward, next_obs, terminated)
+        t3 = clock()
+        loss_q, loss_a = td3_updates(agents, replay, update, samplers)
+        t4 = clock()
+        timing["act_s"] += t1 - t0
+        timing["env_s"] += t2 - t1
+        timing["buffer_s"] += t3 - t2
+        timing["update_s"] += t4 - t3
+        obs[:] = next_obs
+        checkpoint_due = False
+        for i in running:
+            if group.record_step(i, reward[i], sigma, action[i], loss_q, loss_a, terminated[i]):
+                checkpoint_due |= end_episode(group, i, obs, states, report)
+        if checkpoint_due:  # every seed at this agent step, some maybe mid-episode
+            save_group_checkpoint(group, states, ckpt_path)
+            checkpoints_written += 1
+            if checkpoints_written == kill_at_checkpoint:
+                os.kill(os.getpid(), signal.SIGKILL)
+    return [group.finished[i] for i in range(group.n_seeds)]
 
-    def record(self, i: int, progress: TrainingProgress) -> None:
-        """Bring seed ``i``'s record up to now."""
-        elapsed, cpu, timing = self.before[i]
-        progress.elapsed_s = elapsed + time.perf_counter() - self.started
-        progress.cpu_s = cpu + time.process_time() - self.cpu_started
-        progress.timing_s = {k: timing[k] + self.timing[k] for k in TIMING_KEYS}
+
+def explore(agents: TD3Agents, act: ArrayActor, obs: np.ndarray, warm_up: bool) -> np.ndarray:
+    """Every seed's action: uniform during the warm-up (sigma held), else the actor's with
+    exploration noise, then one step of the noise's decay."""
+    if warm_up:
+        return uniform_actions(agents.streams, N_AGENTS, ACTION_DIM)
+    action = act(obs)
+    agents.noise.step()
+    return action
 
 
-class _SeedGroup:
-    """The seeds that train in lockstep: their envs, the agent group, the replay storage."""
+def td3_updates(
+    agents: TD3Agents, replay: SeedGroupReplay, update: UpdateSettings, samplers: Sequence[Any]
+) -> tuple[list[float] | None, list[float] | None]:
+    """``updates_per_step`` TD3 updates once the storage holds ``learning_starts``
+    transitions; the last update's per-seed critic and actor losses (``None``: none)."""
+    loss_q = loss_a = None
+    if len(replay) >= update.learning_starts:
+        for _ in range(update.updates_per_step):
+            loss_q, loss_a = agents.update(replay.sample(update.batch_size, samplers))
+    loss_q = None if loss_q is None else loss_q.tolist()
+    loss_a = None if loss_a is None else loss_a.tolist()
+    return loss_q, loss_a
 
-    def __init__(
-        self,
-        cfg: Mapping[str, Any],
-        settings: TrainSettings,
-        seeds: Sequence[int],
-        states: Sequence[Mapping[str, Any] | None],
-        subjects: Sequence[tuple[Mapping[str, Any], Any]] | None = None,
-    ) -> None:
-        self.settings, self.seeds = settings, tuple(seeds)
-        if subjects is None:
-            self.envs = [make_gain_env(cfg) for _ in seeds]
-        else:
-            self.envs = [subject_sampled_env(cfg, subjects, seed) for seed in seeds]
-        env = self.envs[0]
-        self.max_steps = env.max_steps
-        if settings.max_episode_steps is not None:
-            self.max_steps = min(self.max_steps, settings.max_episode_steps)
-        update = self.update_settings = UpdateSettings.from_config(cfg["td3"], self.max_steps)
-        self.agents = build_td3(cfg["td3"], seeds, N_AGENTS, OBS_DIM, ACTION_DIM)
-        self.replay = SeedGroupReplay(update.buffer_size, len(seeds), N_AGENTS, OBS_DIM, ACTION_DIM)
-        self.progress = [
-            TrainingProgress.empty(settings.episodes, self.max_steps, N_AGENTS) for _ in seeds
-        ]
-        self.fingerprints = [config_fingerprint(cfg, s) for s in seeds]
-        if states[0] is not None:  # a group is all resumed seeds or all fresh ones
-            self.agents.load_seed_state_dicts([s["agents"] for s in states])
-            self.replay.load_seed_state_dicts([s["replay"] for s in states])
-            for progress, state in zip(self.progress, states, strict=True):
-                progress.load_state_dict(state["progress"])
 
-    def seed_state(self, i: int) -> dict[str, Any]:
-        """Seed ``i``'s checkpoint entry."""
-        return {
-            "fingerprint": self.fingerprints[i],
-            "agents": self.agents.seed_state_dict(i),
-            "replay": self.replay.seed_state_dict(i),
-            "progress": self.progress[i].state_dict(),
-        }
+def end_episode(
+    group: SeedGroup, i: int, obs: np.ndarray, states: dict[int, Any], report: RunReport
+) -> bool:
+    """Record seed ``i``'s ended episode; finish the seed or reset its env (into
+    ``obs[i]``). Whether a checkpoint is due."""
+    p, env, settings = group.progress[i], group.envs[i], group.settings
+    p.end_episode(env.unsafe)
+    group.clock.record(i, p)
+    sigma = float(group.agents.noise.sigma)
+    group.log_episode(i, sigma)
+    report.episode_done(p, sigma)
+    if p.episodes_done == settings.episodes:
+        group.finish(i, states)
+        return True
+    obs[i] = env.reset_arrays(p.episodes_done)
+    return p.episodes_done % settings.checkpoint_every == 0
 
-    def start_episode(self, i: int) -> np.ndarray:
-        """Reset seed ``i``'s env and replay the steps of its episode in progress, if any;
-        its observation."""
-        env, progress = self.envs[i], self.progress[i]
-        obs = env.reset_arrays(progress.episodes_done)
-        if progress.episode_steps == 0:
-            return obs
-        for action in self.replay.last_actions(i, progress.episode_steps):
-            obs, _, _ = env.step_arrays(action)
-        if not np.array_equal(obs, self.replay.last_next_observation(i)):
-            raise TrainingError(
-                f"seed {self.seeds[i]}: replaying the episode in progress from the "
-                "checkpoint did not reproduce its state"
-            )
-        return obs
 
-    def run(self, states: dict[int, Any], ckpt_path: Path) -> list[TrainedSeed]:
-        """Train until every seed of the group has done its episodes; ``states`` (every
-        seed's latest checkpoint entry) is updated and saved to ``ckpt_path`` on the way."""
-        settings, update, max_steps = self.settings, self.update_settings, self.max_steps
-        agents, replay, progress, envs = self.agents, self.replay, self.progress, self.envs
-        n_seeds = len(self.seeds)
-        act = ArrayActor(agents, OBS_DIM)
-        noise = agents.noise
-        samplers = [s.sampling for s in agents.streams]
-        obs = np.stack([self.start_episode(i) for i in range(n_seeds)])
-        next_obs = obs.copy()
-        reward = np.zeros((n_seeds, N_AGENTS), dtype=np.float32)
-        terminated = np.zeros(n_seeds, dtype=bool)
-        clock = time.perf_counter
-        group_clock = _GroupClock(progress)
-        timing = group_clock.timing
-        finished: dict[int, TrainedSeed] = {}
-        kill_at_checkpoint = int(os.environ.get(KILL_AT_CHECKPOINT_ENV, "0"))
-        checkpoints_written = 0
-
-        def finish(i: int) -> None:
-            group_clock.record(i, progress[i])
-            finished[i] = TrainedSeed(
-                self.seeds[i],
-                progress[i],
-                agents.actor_state_dict(i),
-                float(noise.sigma),
-                self.seeds,
-            )
-            states[self.seeds[i]] = self.seed_state(i)
-
-        for i in range(n_seeds):
-            if progress[i].episodes_done == settings.episodes:
-                finish(i)
-
-        while len(finished) < n_seeds:
-            # A finished seed is still acted for, stored (its stale arrays) and updated, the
-            # batched actor and update having no per-seed switch, but its env is not
-            # stepped and nothing of it is recorded: its result was taken when it finished.
-            running = [i for i in range(n_seeds) if i not in finished]
-            t0 = clock()
-            sigma = float(noise.sigma)
-            if progress[running[0]].step_log.n < update.init_random_frames:
-                action = uniform_actions(agents.streams, N_AGENTS, ACTION_DIM)
-            else:
-                action = act(obs)
-                noise.step()
-            t1 = clock()
-            for i in running:
-                next_obs[i], reward[i], terminated[i] = envs[i].step_arrays(action[i])
-            t2 = clock()
-            replay.write(obs, action, reward, next_obs, terminated)
-            t3 = clock()
-            loss_q = loss_a = None
-            if len(replay) >= update.learning_starts:
-                for _ in range(update.updates_per_step):
-                    loss_q, loss_a = agents.update(replay.sample(update.batch_size, samplers))
-            loss_q = None if loss_q is None else loss_q.tolist()
-            loss_a = None if loss_a is None else loss_a.tolist()
-            t4 = clock()
-            timing["act_s"] += t1 - t0
-            timing["env_s"] += t2 - t1
-            timing["buffer_s"] += t3 - t2
-            timing["update_s"] += t4 - t3
-            obs[:] = next_obs
-            checkpoint_due = False
-            for i in running:
-                p = progress[i]
-                p.step_log.append(
-                    reward[i],
-                    sigma,
-                    gain_scale_from_action(action[i]),
-                    None if loss_q is None else loss_q[i],
-                    None if loss_a is None else loss_a[i],
-                )
-                if loss_q is not None:
-                    p.n_updates += update.updates_per_step
-                p.episode_return += reward[i]
-                p.episode_steps += 1
-                if not (terminated[i] or p.episode_steps == max_steps):
-                    continue
-                p.end_episode(envs[i].unsafe)
-                group_clock.record(i, p)
-                self.log_episode(i, float(noise.sigma))
-                if p.episodes_done == settings.episodes:
-                    finish(i)
-                    checkpoint_due = True
-                else:
-                    obs[i] = envs[i].reset_arrays(p.episodes_done)
-                    checkpoint_due |= p.episodes_done % settings.checkpoint_every == 0
-            if checkpoint_due:  # every seed at this agent step, some maybe mid-episode
-                for i in range(n_seeds):
-                    if i not in finished:
-                        group_clock.record(i, progress[i])
-                        states[self.seeds[i]] = self.seed_state(i)
-                save_checkpoint(ckpt_path, states)
-                checkpoints_written += 1
-                if checkpoints_written == kill_at_checkpoint:
-                    os.kill(os.getpid(), signal.SIGKILL)
-        return [finished[i] for i in range(n_seeds)]
-
-    def log_episode(self, i: int, sigma: float) -> None:
-        p = self.progress[i]
-        ret = p.episode_rewards[p.episodes_done - 1]
-        logger.info(
-            "[train seed %d] episode %3d/%d  reward %s  sigma %.3f  steps %d  elapsed %7.1f s%s",
-            self.seeds[i],
-            p.episodes_done,
-            self.settings.episodes,
-            "  ".join(f"{j} {ret[n]:9.2f}" for n, j in enumerate(JOINTS)),
-            sigma,
-            p.step_log.n,
-            p.elapsed_s,
-            "  UNSAFE" if p.episode_unsafe[p.episodes_done - 1] else "",
-        )
+def save_group_checkpoint(group: SeedGroup, states: dict[int, Any], ckpt_path: Path) -> None:
+    """Every running seed's entry at this agent step into ``states``, saved to ``ckpt_path``
+    (with the finished seeds' and other runs' entries)."""
+    for i in group.running():
+        group.clock.record(i, group.progress[i])
+        states[group.seeds[i]] = group.seed_state(i)
+    save_checkpoint(ckpt_path, states)
 
 
 def uniform_actions(streams: Sequence[Any], n_agents: int, action_dim: int) -> np.ndarray:
@@ -458,32 +243,3 @@ def uniform_actions(streams: Sequence[Any], n_agents: int, action_dim: int) -> n
             for s in streams
         ]
     ).astype(np.float32)
-
-
-def moving_average(values: Sequence[float], window: int) -> np.ndarray:
-    """Mean of the last ``window`` values at each index (fewer at the start)."""
-    x = np.asarray(values, dtype=float)
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    idx = np.arange(1, x.size + 1)
-    lo = np.maximum(0, idx - window)
-    return (c[idx] - c[lo]) / (idx - lo)
-
-
-def curve_frame(episode_rewards: np.ndarray, window: int) -> pd.DataFrame:
-    """``training_curve.csv`` rows: ``episode`` (1-based), ``joint``, ``reward`` (the
-    episode's summed reward of that joint's agent), ``average_reward`` (its moving mean
-    over ``window`` episodes)."""
-    rows = []
-    n = episode_rewards.shape[0]
-    for j, joint in enumerate(JOINTS):
-        avg = moving_average(episode_rewards[:, j], window)
-        for e in range(n):
-            rows.append(
-                {
-                    "episode": e + 1,
-                    "joint": joint,
-                    "reward": float(episode_rewards[e, j]),
-                    "average_reward": float(avg[e]),
-                }
-            )
-    return pd.DataFrame(rows, columns=list(CURVE_COLUMNS))

@@ -42,7 +42,9 @@ from sts_repro.rl.env import (
     make_gain_env,
 )
 from sts_repro.rl.policy import load_policy
-from sts_repro.rl.training import TrainedSeed, TrainSettings, curve_frame, train
+from sts_repro.rl.seed_group import TrainedSeed, curve_frame
+from sts_repro.rl.train_settings import TrainSettings
+from sts_repro.rl.training import train
 from sts_repro.stages.reference import build_reference
 from sts_repro.stages.uncertainty import value_overrides
 
