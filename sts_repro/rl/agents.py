@@ -167,6 +167,20 @@ def initialise_per_seed_(
                     block.copy_(draw.uniform_(-bound, bound, generator=generator))
 
 
+def make_exploration(
+    cfg: Mapping[str, Any], spec: Bounded, streams: Sequence[SeedStreams]
+) -> DecayingGaussianNoise:
+    """The exploration noise of the ``td3.exploration`` node, each seed's draws from its
+    exploration generator."""
+    return DecayingGaussianNoise(
+        spec,
+        sigma_init=float(cfg["sigma"]),
+        decay_rate=float(cfg["decay_rate"]),
+        sigma_min=float(cfg["sigma_min"]),
+        generators=[s.exploration for s in streams],
+    )
+
+
 def _adam(params, lr: float) -> torch.optim.Adam:
     # fused=True: one kernel for all tensors of an agent group (CPU supported since torch 2.4).
     return torch.optim.Adam(list(params), lr=lr, fused=True)
@@ -215,13 +229,7 @@ def build_td3(
         critic=str(cfg.get("critic", "independent")),
         agents_per_seed=int(agents_per_seed),
     )
-    noise = DecayingGaussianNoise(
-        spec,
-        sigma_init=float(cfg["exploration"]["sigma"]),
-        decay_rate=float(cfg["exploration"]["decay_rate"]),
-        sigma_min=float(cfg["exploration"]["sigma_min"]),
-        generators=[s.exploration for s in streams],
-    )
+    noise = make_exploration(cfg["exploration"], spec, streams)
     policy = TensorDictSequential(actor, noise)
     loss = make_td3_loss(
         actor,
