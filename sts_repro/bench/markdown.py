@@ -71,11 +71,12 @@ def _training_target_lines(rows: list[Mapping[str, Any]]) -> list[str]:
     return lines + markdown_table(header, table).splitlines()
 
 
-def render_markdown(result: Mapping[str, Any]) -> str:
-    """``BENCH.md`` from a :func:`sts_repro.bench.run` result (``bench.json``)."""
+def _header_lines(result: Mapping[str, Any]) -> list[str]:
+    """The title and the machine, versions and clock the figures were taken on; the raw
+    MuJoCo section's heading."""
     m = result["machine"]
     s = result["settings"]
-    lines = [
+    return [
         "# Benchmark",
         "",
         f"{m['date_utc']} UTC; {m['platform']}, {m['cpus']} CPUs; Python {m['python']}, "
@@ -96,6 +97,10 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         f"restarted every {s['chunk_steps']} steps, {s['raw_steps']} steps per figure.",
         "",
     ]
+
+
+def _raw_lines(result: Mapping[str, Any]) -> list[str]:
+    """The raw MuJoCo table: steps/s of the Python and the C loop per posture."""
     rows = [
         [
             key,
@@ -107,7 +112,7 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         ]
         for key, r in result["raw"].items()
     ]
-    lines += markdown_table(
+    return markdown_table(
         [
             "posture",
             "seat contact",
@@ -119,8 +124,12 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         rows,
         left=2,
     ).splitlines()
+
+
+def _closed_loop_lines(result: Mapping[str, Any]) -> list[str]:
+    """The closed loop's rates against the raw rate and their targets."""
     cl = result["closed_loop"]
-    lines += [
+    lines = [
         "",
         f"## Closed loop (one {cl['episode_s']:g} s episode through "
         "`sts_repro.evaluation.rollout.simulate`)",
@@ -170,7 +179,13 @@ def render_markdown(result: Mapping[str, Any]) -> str:
     notes = [r for r in cl["rows"] if r["note"]]
     for r in notes:
         lines += ["", f"`{r['controller']}` gain scheduler: {r['note']}."]
-    lines += [
+    return lines
+
+
+def _tick_time_lines(result: Mapping[str, Any]) -> list[str]:
+    """Where a closed-loop tick's time goes: physics, loop + env, controller."""
+    cl = result["closed_loop"]
+    lines = [
         "",
         "### Where a tick's time goes (us per 1 kHz tick)",
         "",
@@ -195,7 +210,14 @@ def render_markdown(result: Mapping[str, Any]) -> str:
     lines += markdown_table(
         ["controller", "tick", "physics", "loop + env", "controller", "replay exact"], rows
     ).splitlines()
-    lines += [
+    return lines
+
+
+def _controller_cost_lines(result: Mapping[str, Any]) -> list[str]:
+    """Each controller's per-tick cost in isolated calls (and its TD3 scheduler's)."""
+    s = result["settings"]
+    cl = result["closed_loop"]
+    lines = [
         "",
         "### Per-tick controller cost (isolated calls)",
         "",
@@ -225,7 +247,13 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         ],
         rows,
     ).splitlines()
-    lines += ["", "## TD3 training", ""]
+    return lines
+
+
+def _td3_lines(result: Mapping[str, Any]) -> list[str]:
+    """The TD3 section: the environment's frame rates and the seed group's updates."""
+    s = result["settings"]
+    lines = ["", "## TD3 training", ""]
     td3 = result.get("td3")
     if td3 is None:
         lines.append("Not run (`bench.td3=false` or no train config).")
@@ -287,7 +315,12 @@ def render_markdown(result: Mapping[str, Any]) -> str:
                 f"One seed with TorchRL's `MultiAgentMLP` ({r['threads']} thread(s)): "
                 f"{r['ms_per_update']:.2f} ms/update.",
             ]
-    runs = result.get("td3_last_training") or []
+    return lines
+
+
+def _last_training_lines(runs: list[Mapping[str, Any]]) -> list[str]:
+    """The last ``make train``'s seeds (``training_summary.json``); none without."""
+    lines: list[str] = []
     if runs:
         lines += [
             "",
@@ -324,9 +357,12 @@ def render_markdown(result: Mapping[str, Any]) -> str:
             ],
             rows,
         ).splitlines()
-    lines += _training_target_lines(result.get("td3_training_targets") or [])
-    lines += ["", "## Stage wall times", ""]
-    stages = result["stages"]
+    return lines
+
+
+def _stage_lines(stages: Mapping[str, Any]) -> list[str]:
+    """The stages' wall times: the last ``make reproduce``'s and each ``timing.json``."""
+    lines = ["", "## Stage wall times", ""]
     if stages["reproduce"]:
         lines += ["Last `make reproduce` (`artifacts/.stamps`, whole stage process):", ""]
         rows = [[k, f"{v:.1f}"] for k, v in stages["reproduce"].items()]
@@ -338,5 +374,19 @@ def render_markdown(result: Mapping[str, Any]) -> str:
         lines += ["Each stage's `run(cfg)` (`timing.json`, last run):", ""]
         rows = [[t["stage"], t["file"], f"{t['wall_time_s']:.1f}"] for t in stages["timing_json"]]
         lines += markdown_table(["stage", "file", "wall s"], rows, left=2).splitlines()
+    return lines
+
+
+def render_markdown(result: Mapping[str, Any]) -> str:
+    """``BENCH.md`` from a :func:`sts_repro.bench.run` result (``bench.json``)."""
+    lines = _header_lines(result)
+    lines += _raw_lines(result)
+    lines += _closed_loop_lines(result)
+    lines += _tick_time_lines(result)
+    lines += _controller_cost_lines(result)
+    lines += _td3_lines(result)
+    lines += _last_training_lines(result.get("td3_last_training") or [])
+    lines += _training_target_lines(result.get("td3_training_targets") or [])
+    lines += _stage_lines(result["stages"])
     lines += ["", f"Benchmark wall time: {result['bench_wall_time_s']:.0f} s.", ""]
     return "\n".join(lines)
