@@ -205,13 +205,7 @@ def _add_leg(
     climbing = side == "left"
     # +z runs up the leg or down it; an int, since -1.0 * 0 would write -0 into the MJCF.
     up = 1 if climbing else -1
-    if climbing:
-        bodies_down = [body for body, _ in _LEG]
-        joints_down = [joint for _, joint in _LEG]
-        # Tree order foot -> yoke; each body's hinge is the one at its distal end.
-        chain = list(zip(bodies_down[::-1], [None, *joints_down[:0:-1]], strict=True))
-    else:
-        chain = list(_LEG)
+    chain = _leg_chain(climbing)
 
     def along(length_m: float, from_proximal_m: float) -> float:
         """Frame z of the point ``from_proximal_m`` along a segment from its proximal joint."""
@@ -252,19 +246,39 @@ def _add_leg(
 
     # Seat contact: one sphere under the hip, on the thigh. Only the two of them touch the seat.
     contact_off = float(geometry["seat_contact_offset_m"])
-    bodies["thigh"].add(
+    _add_seat_contact(
+        bodies["thigh"],
+        suffix,
+        float(geometry["seat_contact_radius_m"]),
+        along(segments["thigh"].length_m, contact_off),
+    )
+    return bodies
+
+
+def _leg_chain(climbing: bool) -> list[tuple[str, str | None]]:
+    """``(body, hinge at its frame)`` of a leg in tree order: hip yoke to foot descending,
+    foot to hip yoke climbing (each body's hinge then the one at its distal end)."""
+    if not climbing:
+        return list(_LEG)
+    bodies_down = [body for body, _ in _LEG]
+    joints_down = [joint for _, joint in _LEG]
+    return list(zip(bodies_down[::-1], [None, *joints_down[:0:-1]], strict=True))
+
+
+def _add_seat_contact(thigh_body, suffix: str, radius_m: float, z_m: float) -> None:
+    """The thigh's seat contact sphere, frame z ``z_m``: the only geom the seat touches."""
+    thigh_body.add(
         "geom",
         name=f"seat_contact_{suffix}",
         type="sphere",
-        size=[float(geometry["seat_contact_radius_m"])],
-        pos=[0, 0, along(segments["thigh"].length_m, contact_off)],
+        size=[radius_m],
+        pos=[0, 0, z_m],
         rgba=[0.5, 0.3, 0.3, 0.3],
         contype=_SEAT_GROUP,
         conaffinity=0,
         condim=3,
         mass=0,
     )
-    return bodies
 
 
 def _exo_links_on(plant_cfg: Mapping, segment: str, side: str | None) -> list[tuple[str, Mapping]]:
@@ -328,20 +342,40 @@ def build_model(
     height = float(plant_cfg["subject"]["height_m"])
     seg = human_segments(plant_cfg["segments"], total_mass - exo_mass, height)
     geo = plant_cfg["geometry"]
-    jcfg = plant_cfg["joints"]
     timestep = float(plant_cfg["physics"]["timestep_s"])
     if not 0 < timestep <= 0.01:
         raise PlantConfigError(f"plant.physics.timestep_s must be in (0, 0.01] s, got {timestep}")
-
     hip_half = 0.5 * float(geo["hip_separation_fraction"]) * height
-    lat_exo = float(geo["exo_lateral_offset_m"])
-    thigh, shank = seg["thigh"], seg["shank"]
-    pelvis, upper = seg["pelvis"], seg["upper_body"]
 
+    root = _new_root(timestep)
+    hinge, ranges, damping = _hinge_builder(plant_cfg["joints"], joint_friction(friction_cfg))
+    _add_scenery(root)
+    # Left leg, climbing from the fixed foot to the hip; the HAT on its hip yoke; the right
+    # leg descending from the HAT to the foot the weld holds.
+    left = _add_leg(root.worldbody, "left", [0, hip_half, 0], seg, geo, height, hinge)
+    pelvis_body = _add_pelvis(left["hip_yoke"], seg["pelvis"], geo, hip_half, hinge)
+    _add_upper_body(pelvis_body, seg, geo, height, hip_half, ranges, damping)
+    legs = {
+        "left": left,
+        "right": _add_leg(pelvis_body, "right", [0, -2 * hip_half, 0], seg, geo, height, hinge),
+    }
+    _add_exoskeleton_links(plant_cfg, pelvis_body, legs, seg, geo, hip_half)
+    _add_actuators(root, plant_cfg)
+
+    physics = mjcf.Physics.from_mjcf_model(root)
+    postures = {"seated": seated_deg, "standing": plant_cfg["postures_deg"]["standing"]}
+    _place_seat(root, physics, posture_qpos(physics.model.ptr, postures["seated"]), geo)
+    for key, posture in postures.items():
+        root.keyframe.add("key", name=key, qpos=posture_qpos(physics.model.ptr, posture))
+    return root
+
+
+def _new_root(timestep_s: float) -> mjcf.RootElement:
+    """An empty model with the plant's compiler, integrator and visual settings."""
     root = mjcf.RootElement(model="sts_exoskeleton")
     root.compiler.angle = "radian"
     root.compiler.autolimits = True
-    root.option.timestep = timestep
+    root.option.timestep = timestep_s
     # Euler integrates joint damping implicitly and supports mj_step1/mj_step2, which the
     # 1 kHz closed loop uses to read M(q) and bias forces at the current state.
     root.option.integrator = "Euler"
@@ -349,9 +383,22 @@ def build_model(
     root.visual.headlight.diffuse = [0.6, 0.6, 0.6]
     root.visual.__getattr__("global").offwidth = 1280
     root.visual.__getattr__("global").offheight = 720
+    return root
 
+
+def _hinge_builder(
+    jcfg: Mapping, friction: Mapping[str, tuple[float, float]]
+) -> tuple[Callable[[mjcf.Element, str, str], None], dict[str, list[float]], float]:
+    """``(hinge, ranges_rad, damping_nms_per_rad)`` of the ``plant.joints`` node:
+    ``hinge(body, joint, side)`` adds a leg's hinge ``joint`` (with ``friction``, per
+    :func:`joint_friction`) at ``body``'s frame.
+
+    Raises
+    ------
+    PlantConfigError
+        For a negative armature or a joint range whose low end is not below its high end.
+    """
     damping = float(jcfg["damping_nms_per_rad"])
-    friction = joint_friction(friction_cfg)
     armature = float(jcfg["armature_kgm2"])
     actuator_armature = float(jcfg["actuator_armature_kgm2"])
     if actuator_armature < 0 or armature < 0:
@@ -363,30 +410,6 @@ def build_model(
             raise PlantConfigError(
                 f"plant.joints.range_deg.{key} must be [low, high] with low < high"
             )
-
-    world = root.worldbody
-    root.asset.add(
-        "texture",
-        name="grid",
-        type="2d",
-        builtin="checker",
-        width=256,
-        height=256,
-        rgb1=[0.82, 0.84, 0.86],
-        rgb2=[0.72, 0.74, 0.76],
-    )
-    root.asset.add("material", name="grid", texture="grid", texrepeat=[8, 8])
-    world.add(
-        "geom",
-        name="floor",
-        type="plane",
-        size=[3, 3, 0.1],
-        material="grid",
-        contype=0,
-        conaffinity=0,
-    )
-    world.add("light", name="key", pos=[0.5, -2.0, 3.0], dir=[-0.2, 0.6, -1.0], diffuse=[0.6] * 3)
-    world.add("camera", name="side", pos=[0.1, -3.2, 0.95], xyaxes=[1, 0, 0, 0, 0, 1], fovy=45)
 
     def hinge(body, joint: str, side: str) -> None:
         if joint == "hip_rotation":
@@ -412,16 +435,67 @@ def build_model(
             **extra,
         )
 
-    # Left leg, climbing from the fixed foot to the hip; the HAT on its hip yoke; the right
-    # leg descending from the HAT to the foot the weld holds.
-    left = _add_leg(world, "left", [0, hip_half, 0], seg, geo, height, hinge)
-    pelvis_body = left["hip_yoke"].add("body", name="pelvis", pos=[0, 0, 0])
+    return hinge, ranges, damping
+
+
+def _add_scenery(root: mjcf.RootElement) -> None:
+    """The checkered floor (visual only: the feet are held, not in contact), a light and
+    the ``side`` camera."""
+    world = root.worldbody
+    root.asset.add(
+        "texture",
+        name="grid",
+        type="2d",
+        builtin="checker",
+        width=256,
+        height=256,
+        rgb1=[0.82, 0.84, 0.86],
+        rgb2=[0.72, 0.74, 0.76],
+    )
+    root.asset.add("material", name="grid", texture="grid", texrepeat=[8, 8])
+    world.add(
+        "geom",
+        name="floor",
+        type="plane",
+        size=[3, 3, 0.1],
+        material="grid",
+        contype=0,
+        conaffinity=0,
+    )
+    world.add("light", name="key", pos=[0.5, -2.0, 3.0], dir=[-0.2, 0.6, -1.0], diffuse=[0.6] * 3)
+    world.add("camera", name="side", pos=[0.1, -3.2, 0.95], xyaxes=[1, 0, 0, 0, 0, 1], fovy=45)
+
+
+def _add_pelvis(
+    left_yoke: mjcf.Element,
+    pelvis: Segment,
+    geometry: Mapping,
+    hip_half_m: float,
+    hinge: Callable[[mjcf.Element, str, str], None],
+) -> mjcf.Element:
+    """The pelvis on the left hip yoke's rotation hinge, spanning both hips."""
+    pelvis_body = left_yoke.add("body", name="pelvis", pos=[0, 0, 0])
     hinge(pelvis_body, "hip_rotation", "left")
-    trunk_r = float(geo["trunk_radius_m"])
-    _segment_inertial(pelvis_body, pelvis, [0, -hip_half, pelvis.com_from_proximal_m], 2, trunk_r)
-    _capsule(pelvis_body, "pelvis_geom", [0, 0, 0], [0, -2 * hip_half, 0], 0.06, _SKIN)
-    # The upper body on the lumbar hinge, midway between the hips, pelvis.length_m up.
-    trunk_body = pelvis_body.add("body", name="trunk", pos=[0, -hip_half, pelvis.length_m])
+    trunk_r = float(geometry["trunk_radius_m"])
+    _segment_inertial(pelvis_body, pelvis, [0, -hip_half_m, pelvis.com_from_proximal_m], 2, trunk_r)
+    _capsule(pelvis_body, "pelvis_geom", [0, 0, 0], [0, -2 * hip_half_m, 0], 0.06, _SKIN)
+    return pelvis_body
+
+
+def _add_upper_body(
+    pelvis_body: mjcf.Element,
+    segments: Mapping[str, Segment],
+    geometry: Mapping,
+    height_m: float,
+    hip_half_m: float,
+    ranges: Mapping,
+    damping: float,
+) -> None:
+    """The upper body (HAT less the pelvis) on the lumbar hinge, midway between the hips,
+    ``pelvis.length_m`` up, with the head and both arms."""
+    pelvis, upper = segments["pelvis"], segments["upper_body"]
+    trunk_r = float(geometry["trunk_radius_m"])
+    trunk_body = pelvis_body.add("body", name="trunk", pos=[0, -hip_half_m, pelvis.length_m])
     trunk_body.add(
         "joint",
         name=TRUNK_JOINT,
@@ -450,64 +524,95 @@ def build_model(
         conaffinity=0,
         mass=0,
     )
-    _add_arms(trunk_body, seg, geo, height, upper.length_m, ranges, damping)
-    legs = {
-        "left": left,
-        "right": _add_leg(pelvis_body, "right", [0, -2 * hip_half, 0], seg, geo, height, hinge),
-    }
+    _add_arms(trunk_body, segments, geometry, height_m, upper.length_m, ranges, damping)
 
-    # Exoskeleton links (Table 1), each a jointless body on the segment it rides.
-    up, down = (0, 0, 1), (0, 0, -1)
+
+def _add_exoskeleton_links(
+    plant_cfg: Mapping,
+    pelvis_body: mjcf.Element,
+    legs: Mapping[str, Mapping[str, mjcf.Element]],
+    segments: Mapping[str, Segment],
+    geometry: Mapping,
+    hip_half_m: float,
+) -> None:
+    """The exoskeleton's links (Table 1), each a jointless body on the segment it rides:
+    the backboard on the pelvis, then each side's links."""
+    trunk_r = float(geometry["trunk_radius_m"])
     for name, link in _exo_links_on(plant_cfg, "pelvis", None):
-        # Backboard: CAD y up the back, CAD z behind it.
-        body = pelvis_body.add("body", name=f"exo_{name}", pos=[0, -hip_half, 0])
-        com = np.asarray(link["com_m"], dtype=float)
-        inertia = np.asarray(link["inertia_gm2"], dtype=float) * 1e-3
-        body.add(
-            "inertial",
-            pos=[-com[2] - trunk_r, com[0], com[1] + 0.1],
-            mass=float(link["mass_kg"]),
-            diaginertia=[inertia[2], inertia[0], inertia[1]],
-        )
-        body.add(
-            "geom",
-            name=f"exo_{name}_geom",
-            type="box",
-            size=[0.01, 0.12, 0.19],
-            pos=[-trunk_r - 0.02, 0, 0.25],
-            rgba=[0.75, 0.75, 0.8, 1],
-            contype=0,
-            conaffinity=0,
-            mass=0,
-        )
+        _add_backboard(pelvis_body, name, link, hip_half_m, trunk_r)
+    lat_exo = float(geometry["exo_lateral_offset_m"])
     for side in ("left", "right"):
-        leg = legs[side]
-        sign = _LATERAL[side]
-        out = [0, sign * lat_exo, 0]
-        hip_on_hat = [0, 0 if side == "left" else -2 * hip_half, 0]
-        climbing = side == "left"  # left frames sit at the distal joint, right at the proximal
-        hip_on_thigh = [0, out[1], thigh.length_m if climbing else 0]
-        knee_on_shank = [0, out[1], shank.length_m if climbing else 0]
-        ankle_on_shank = [0, out[1], 0 if climbing else -shank.length_m]
-        thigh_down = down
-        for name, link in _exo_links_on(plant_cfg, "pelvis", side):
-            _add_exo_link(
-                pelvis_body, name, link, [0, hip_on_hat[1] + sign * lat_exo, 0], (0, sign, 0), sign
-            )
-        for name, link in _exo_links_on(plant_cfg, "hip_yoke", side):
-            _add_exo_link(leg["hip_yoke"], name, link, out, thigh_down, sign)
-        for name, link in _exo_links_on(plant_cfg, "thigh", side):
-            _add_exo_link(leg["thigh"], name, link, hip_on_thigh, thigh_down, sign)
-        for name, link in _exo_links_on(plant_cfg, "shank", side):
-            if link["origin"] == "ankle":
-                _add_exo_link(leg["shank"], name, link, ankle_on_shank, up, sign)
-            else:
-                _add_exo_link(leg["shank"], name, link, knee_on_shank, down, sign)
-        for name, link in _exo_links_on(plant_cfg, "foot", side):
-            foot_origin = [0, out[1], 0]
-            _add_exo_link(leg["foot"], name, link, foot_origin, (0, 0, -1), sign)
+        _add_side_exo_links(plant_cfg, pelvis_body, legs[side], side, segments, hip_half_m, lat_exo)
 
-    # Actuators named after their joints, with joint-specific symmetric limits.
+
+def _add_backboard(
+    pelvis_body: mjcf.Element, name: str, link: Mapping, hip_half_m: float, trunk_r: float
+) -> None:
+    """The backboard link behind the pelvis: CAD y up the back, CAD z behind it."""
+    body = pelvis_body.add("body", name=f"exo_{name}", pos=[0, -hip_half_m, 0])
+    com = np.asarray(link["com_m"], dtype=float)
+    inertia = np.asarray(link["inertia_gm2"], dtype=float) * 1e-3
+    body.add(
+        "inertial",
+        pos=[-com[2] - trunk_r, com[0], com[1] + 0.1],
+        mass=float(link["mass_kg"]),
+        diaginertia=[inertia[2], inertia[0], inertia[1]],
+    )
+    body.add(
+        "geom",
+        name=f"exo_{name}_geom",
+        type="box",
+        size=[0.01, 0.12, 0.19],
+        pos=[-trunk_r - 0.02, 0, 0.25],
+        rgba=[0.75, 0.75, 0.8, 1],
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+
+
+def _add_side_exo_links(
+    plant_cfg: Mapping,
+    pelvis_body: mjcf.Element,
+    leg: Mapping[str, mjcf.Element],
+    side: str,
+    segments: Mapping[str, Segment],
+    hip_half_m: float,
+    lat_exo_m: float,
+) -> None:
+    """One side's bilateral links, ``lat_exo_m`` outside its segments: on the pelvis, the
+    hip yoke, the thigh, the shank (from the knee or the ankle) and the foot."""
+    thigh, shank = segments["thigh"], segments["shank"]
+    up, down = (0, 0, 1), (0, 0, -1)
+    sign = _LATERAL[side]
+    out = [0, sign * lat_exo_m, 0]
+    hip_on_hat = [0, 0 if side == "left" else -2 * hip_half_m, 0]
+    climbing = side == "left"  # left frames sit at the distal joint, right at the proximal
+    hip_on_thigh = [0, out[1], thigh.length_m if climbing else 0]
+    knee_on_shank = [0, out[1], shank.length_m if climbing else 0]
+    ankle_on_shank = [0, out[1], 0 if climbing else -shank.length_m]
+    thigh_down = down
+    for name, link in _exo_links_on(plant_cfg, "pelvis", side):
+        _add_exo_link(
+            pelvis_body, name, link, [0, hip_on_hat[1] + sign * lat_exo_m, 0], (0, sign, 0), sign
+        )
+    for name, link in _exo_links_on(plant_cfg, "hip_yoke", side):
+        _add_exo_link(leg["hip_yoke"], name, link, out, thigh_down, sign)
+    for name, link in _exo_links_on(plant_cfg, "thigh", side):
+        _add_exo_link(leg["thigh"], name, link, hip_on_thigh, thigh_down, sign)
+    for name, link in _exo_links_on(plant_cfg, "shank", side):
+        if link["origin"] == "ankle":
+            _add_exo_link(leg["shank"], name, link, ankle_on_shank, up, sign)
+        else:
+            _add_exo_link(leg["shank"], name, link, knee_on_shank, down, sign)
+    for name, link in _exo_links_on(plant_cfg, "foot", side):
+        foot_origin = [0, out[1], 0]
+        _add_exo_link(leg["foot"], name, link, foot_origin, (0, 0, -1), sign)
+
+
+def _add_actuators(root: mjcf.RootElement, plant_cfg: Mapping) -> None:
+    """The exoskeleton's motors (named after their joints, symmetric limits), the weld
+    that closes the loop, and the human's servos."""
     limits = plant_cfg["torque_limit_nm"]
     for side in SIDES:
         for joint in JOINTS:
@@ -539,13 +644,6 @@ def build_model(
     # plant's, not the exoskeleton's); no limit, the report gives the trunk's peak.
     for joint, _ in HUMAN_HINGES:
         root.actuator.add("motor", name=servo_name(joint), joint=joint, gear=[1])
-
-    physics = mjcf.Physics.from_mjcf_model(root)
-    postures = {"seated": seated_deg, "standing": plant_cfg["postures_deg"]["standing"]}
-    _place_seat(root, physics, posture_qpos(physics.model.ptr, postures["seated"]), geo)
-    for key, posture in postures.items():
-        root.keyframe.add("key", name=key, qpos=posture_qpos(physics.model.ptr, posture))
-    return root
 
 
 def _add_arms(
