@@ -26,6 +26,7 @@ import json
 import os
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -219,25 +220,44 @@ def _units_section(robustness: pd.DataFrame | None, cfg: DictConfig, duration_s)
 # -------------------------------------------------------------------------------- run
 
 
-def run(cfg: DictConfig) -> dict:
-    """Build the reproduction report; returns the paths written and the verdicts.
+@dataclass
+class ReportInputs:
+    """What the report reads: the artifacts under ``paths``, each None (or empty) when absent."""
+
+    cfg: DictConfig
+    metrics_path: Path
+    metrics: pd.DataFrame
+    ladder: pd.DataFrame | None  # the ablation rungs that are not among the evaluated five
+    robustness_path: Path
+    robustness: pd.DataFrame | None
+    curves: pd.DataFrame
+    runs: list
+    timings: list[dict]
+    reference_path: Path
+    floor: pd.DataFrame | None
+
+    @property
+    def evaluation_dir(self) -> Path:
+        return Path(self.cfg.paths.evaluation_dir)
+
+    @property
+    def training_dir(self) -> Path:
+        return Path(self.cfg.paths.training_dir)
+
+    @property
+    def report_dir(self) -> Path:
+        return Path(self.cfg.paths.report_dir)
+
+
+def read_inputs(cfg: DictConfig) -> ReportInputs:
+    """The artifacts the report reads.
 
     Raises
     ------
     MissingArtifactError
-        When ``metrics.csv`` does not exist (nothing is written).
-    ReportInputError
-        When an artifact is malformed (named in the message).
+        When ``metrics.csv`` does not exist.
     """
-    started = time.perf_counter()
-    artifacts_dir = Path(cfg.paths.artifacts_dir)
     evaluation_dir = Path(cfg.paths.evaluation_dir)
-    sweep_dir = Path(cfg.paths.sweep_dir)
-    training_dir = Path(cfg.paths.training_dir)
-    report_dir = Path(cfg.paths.report_dir)
-    figure_dir = report_dir / "figures"
-    tol = claims.Tolerance.from_config(cfg.report.claims)
-
     metrics_path = evaluation_dir / "metrics.csv"
     if not metrics_path.exists():
         raise MissingArtifactError(
@@ -251,109 +271,137 @@ def run(cfg: DictConfig) -> dict:
     if ablation_path.exists():
         ladder = tables.prepare_metrics(read_csv(ablation_path), str(ablation_path))
         ladder = ladder[~ladder["controller"].isin(metrics["controller"].unique())]
-    robustness_path = sweep_dir / "robustness.csv"
+    robustness_path = Path(cfg.paths.sweep_dir) / "robustness.csv"
     robustness = None
     if robustness_path.exists():
         robustness = tables.prepare_robustness(read_csv(robustness_path), str(robustness_path))
-    curves = figures.read_training_curves(training_dir)
+    curves = figures.read_training_curves(Path(cfg.paths.training_dir))
     runs = figures.load_runs(evaluation_dir)
-    timings = read_timings(artifacts_dir, exclude=report_dir)
+    timings = read_timings(Path(cfg.paths.artifacts_dir), exclude=Path(cfg.paths.report_dir))
     reference_path = Path(cfg.paths.reference_dir) / "reference.npz"
     floor = read_torque_floor(cfg, reference_path)
-    written: list[Path] = []
-    sections: list[str] = []
+    return ReportInputs(
+        cfg,
+        metrics_path,
+        metrics,
+        ladder,
+        robustness_path,
+        robustness,
+        curves,
+        runs,
+        timings,
+        reference_path,
+        floor,
+    )
 
-    # Table 8 and Figs. 9-13.
+
+def _table8_section(inputs: ReportInputs, written: list, fig_paths: dict) -> str:
+    """Table 8 and Figs. 9-13 (Fig. 13 alone without time series); appends what it writes."""
+    metrics, floor, report_dir = inputs.metrics, inputs.floor, inputs.report_dir
+    figure_dir = report_dir / "figures"
     written += tables.write_table8(metrics, report_dir, floor)
     t8_markdown, _ = tables.table8(metrics, floor)
-    fig_paths: dict[str, list[Path]] = {}
     section = "## Table 8 and Figs. 9-13: tracking and torque\n\n" + t8_markdown
     section += "\nLaTeX: [table8.tex](table8.tex).\n\n"
-    if runs:
-        fig_paths.update(figures.evaluation_figures(runs, figure_dir, metrics))
+    if inputs.runs:
+        fig_paths.update(figures.evaluation_figures(inputs.runs, figure_dir, metrics))
         section += _figure_links(fig_paths, report_dir, _CAPTIONS)
     else:
         fig_paths["fig13_rmse_radar"] = figures.rmse_radar_figure(
             metrics, figure_dir / "fig13_rmse_radar"
         )
         section += (
-            f"Figs. 9-12 not drawn: no time series (`*.npz`) in `{evaluation_dir}`.\n\n"
+            f"Figs. 9-12 not drawn: no time series (`*.npz`) in `{inputs.evaluation_dir}`.\n\n"
             + _figure_links(
                 {"fig13_rmse_radar": fig_paths["fig13_rmse_radar"]}, report_dir, _CAPTIONS
             )
         )
-    sections.append(section)
+    return section
 
-    # Table 9 and Fig. 14.
+
+def _table9_section(
+    inputs: ReportInputs, written: list, fig_paths: dict
+) -> tuple[str, pd.DataFrame | None]:
+    """Table 9 (when the seeds ran) and Fig. 14 (when a curve exists), and Table 9's frame."""
+    metrics, report_dir = inputs.metrics, inputs.report_dir
     section = "## Table 9 and Fig. 14: the TD3 gain scheduler\n\n"
     try:
-        table9_frame, t9_markdown = tables.table9(metrics, str(metrics_path))
+        table9_frame, t9_markdown = tables.table9(metrics, str(inputs.metrics_path))
     except ReportInputError as error:
         table9_frame = None
         section += f"Table 9 not evaluated: {error}.\n\n"
     else:
         written += tables.write_table9(metrics, report_dir)
-        written += tables.write_table9(metrics, evaluation_dir)
+        written += tables.write_table9(metrics, inputs.evaluation_dir)
         section += t9_markdown + "\nCSV: [td3_improvement.csv](td3_improvement.csv).\n\n"
-    if len(curves):
+    if len(inputs.curves):
         name = "fig14_training_convergence"
-        fig_paths[name] = figures.training_figure(curves, figure_dir / name)
+        fig_paths[name] = figures.training_figure(inputs.curves, report_dir / "figures" / name)
         section += _figure_links({name: fig_paths[name]}, report_dir, _CAPTIONS)
     else:
         section += (
-            f"Fig. 14 not drawn: no training curve (`{training_dir}/seed_<k>/training_curve.csv`; "
-            "run `make train`).\n"
+            f"Fig. 14 not drawn: no training curve (`{inputs.training_dir}/seed_<k>/"
+            "training_curve.csv`; run `make train`).\n"
         )
-    sections.append(section)
+    return section, table9_frame
 
-    # Table 10 and the sweep figure.
+
+def _table10_section(inputs: ReportInputs, written: list, fig_paths: dict) -> str:
+    """Table 10 and the sweep figure, or why not."""
+    robustness, report_dir = inputs.robustness, inputs.report_dir
     section = "## Table 10: robustness to external joint torques\n\n"
     if robustness is None:
-        section += f"Not evaluated: missing artifact `{robustness_path}` (run `make sweep`).\n"
+        section += (
+            f"Not evaluated: missing artifact `{inputs.robustness_path}` (run `make sweep`).\n"
+        )
     else:
         written += tables.write_table10(robustness, report_dir)
         section += tables.table10(robustness) + "\n"
-        fig_paths["sweep_rmse"] = figures.sweep_figure(robustness, figure_dir / "sweep_rmse")
+        fig_paths["sweep_rmse"] = figures.sweep_figure(
+            robustness, report_dir / "figures" / "sweep_rmse"
+        )
         section += _figure_links({"sweep_rmse": fig_paths["sweep_rmse"]}, report_dir, _CAPTIONS)
-    sections.append(section)
+    return section
 
-    duration_s = None
-    if reference_path.exists():
-        duration_s = float(load_reference(reference_path).t[-1])
-    sections.append(_units_section(robustness, cfg, duration_s))
-    sections.append(_ablation_section(evaluation_dir, report_dir))
-    sections.append(uncertainty_section(artifacts_dir / "uncertainty", report_dir))
 
-    evidence = metrics if ladder is None else pd.concat([metrics, ladder], ignore_index=True)
-    verdicts = claims.evaluate_claims(
-        evidence, robustness, tol, str(metrics_path), str(robustness_path), floor
-    )
+def _inconsistencies_section() -> str:
     notes = paper.inconsistencies()
-    sections.append(
+    return (
         "## The paper's own inconsistencies\n\nFound by `sts_repro.report.paper.inconsistencies()` "
         "in the published values; our comparison uses each table's own numbers.\n\n"
         + "\n".join(f"- {n}" for n in notes)
         + "\n"
     )
 
-    own_config = OmegaConf.to_container(cfg, resolve=True)
-    report_s = time.perf_counter() - started
-    setup = [
+
+def _setup_sections(inputs: ReportInputs, own_config: dict, report_s: float) -> list[str]:
+    """Seeds, wall time per stage, package versions and each stage's config."""
+    timings, artifacts_dir = inputs.timings, Path(inputs.cfg.paths.artifacts_dir)
+    return [
         "## Reproduction setup\n",
-        "### Seeds\n\n" + _seeds_section(metrics, robustness, curves, timings),
+        "### Seeds\n\n" + _seeds_section(inputs.metrics, inputs.robustness, inputs.curves, timings),
         "### Wall time per stage\n\n"
         + _timing_section(timings, read_stamps(artifacts_dir), report_s),
         "### Package versions\n\n" + _packages_section(timings, package_versions()),
         "### Exact config of each stage\n\n" + _configs_section(timings, own_config),
     ]
-    missing = [] if robustness is not None else [str(robustness_path)]
-    if floor is None:
-        missing.append(str(reference_path))
-    if not len(curves):
-        missing.append(f"{training_dir}/seed_<k>/training_curve.csv")
-    if not runs:
-        missing.append(f"{evaluation_dir}/<controller>.npz")
-    header = (
+
+
+def _missing_artifacts(inputs: ReportInputs) -> list[str]:
+    """The optional artifacts the report went without."""
+    missing = [] if inputs.robustness is not None else [str(inputs.robustness_path)]
+    if inputs.floor is None:
+        missing.append(str(inputs.reference_path))
+    if not len(inputs.curves):
+        missing.append(f"{inputs.training_dir}/seed_<k>/training_curve.csv")
+    if not inputs.runs:
+        missing.append(f"{inputs.evaluation_dir}/<controller>.npz")
+    return missing
+
+
+def _header(missing: list[str], verdicts, tol: claims.Tolerance) -> str:
+    """The report's title, what it went without and the headline claims' verdicts."""
+    return (
         "# Reproduction report\n\n"
         "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
         "Sit-to-Stand Transitions*, reproduced on a MuJoCo / dm-control plant. Every number "
@@ -367,7 +415,53 @@ def run(cfg: DictConfig) -> dict:
         + "## Headline claims: verdicts\n\n"
         + claims.verdicts_markdown(verdicts, tol)
     )
-    document = "\n".join([header, *sections, *setup])
+
+
+def run(cfg: DictConfig) -> dict:
+    """Build the reproduction report; returns the paths written and the verdicts.
+
+    Raises
+    ------
+    MissingArtifactError
+        When ``metrics.csv`` does not exist (nothing is written).
+    ReportInputError
+        When an artifact is malformed (named in the message).
+    """
+    started = time.perf_counter()
+    artifacts_dir = Path(cfg.paths.artifacts_dir)
+    report_dir = Path(cfg.paths.report_dir)
+    tol = claims.Tolerance.from_config(cfg.report.claims)
+    inputs = read_inputs(cfg)
+    written: list[Path] = []
+    fig_paths: dict[str, list[Path]] = {}
+    sections = [_table8_section(inputs, written, fig_paths)]
+    table9_section, table9_frame = _table9_section(inputs, written, fig_paths)
+    sections.append(table9_section)
+    sections.append(_table10_section(inputs, written, fig_paths))
+
+    duration_s = None
+    if inputs.reference_path.exists():
+        duration_s = float(load_reference(inputs.reference_path).t[-1])
+    sections.append(_units_section(inputs.robustness, cfg, duration_s))
+    sections.append(_ablation_section(inputs.evaluation_dir, report_dir))
+    sections.append(uncertainty_section(artifacts_dir / "uncertainty", report_dir))
+
+    metrics, ladder = inputs.metrics, inputs.ladder
+    evidence = metrics if ladder is None else pd.concat([metrics, ladder], ignore_index=True)
+    verdicts = claims.evaluate_claims(
+        evidence,
+        inputs.robustness,
+        tol,
+        str(inputs.metrics_path),
+        str(inputs.robustness_path),
+        inputs.floor,
+    )
+    sections.append(_inconsistencies_section())
+
+    own_config = OmegaConf.to_container(cfg, resolve=True)
+    setup = _setup_sections(inputs, own_config, time.perf_counter() - started)
+    missing = _missing_artifacts(inputs)
+    document = "\n".join([_header(missing, verdicts, tol), *sections, *setup])
     report_path = write_text(report_dir / "REPORT.md", document)
     written.append(report_path)
     return {
