@@ -15,7 +15,8 @@ from sts_repro.artifacts import write_csv, write_text
 from sts_repro.evaluation.metrics import rollout_metrics
 from sts_repro.joints import JOINTS
 from sts_repro.report.tables import markdown_table
-from sts_repro.stages.evaluate import load_stage_reference, run_controller
+from sts_repro.runs.controller import run_controller
+from sts_repro.runs.subject import load_stage_reference
 
 UNITS = ("deg", "rad")
 HEADER = (

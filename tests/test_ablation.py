@@ -13,6 +13,8 @@ from pipelines._stage import run_stage
 from sts_repro.controllers import ControllerConfigError, build_controller
 from sts_repro.evaluation.rollout import simulate
 from sts_repro.report import paper
+from sts_repro.runs.controller import build_for_reference, run_controller
+from sts_repro.runs.subject import load_stage_reference
 from sts_repro.stages import evaluate as evaluate_stage
 from sts_repro.stages import tune as tune_stage
 from sts_repro.task import SitToStandPhysics
@@ -68,8 +70,8 @@ def test_the_ladder_is_the_configured_set():
 def test_each_rung_builds_and_runs_a_short_rollout(artifacts, name):
     write_scales(artifacts, 1.2)
     cfg = evaluate_cfg(artifacts)
-    reference = evaluate_stage.load_stage_reference(cfg)
-    (run,) = evaluate_stage.run_controller(cfg, cfg.ablation[name], reference)
+    reference = load_stage_reference(cfg)
+    (run,) = run_controller(cfg, cfg.ablation[name], reference)
     assert run.controller == name and not run.diverged
     assert len(run.t) == len(reference)
     assert np.rad2deg(np.abs(run.error)).max() < 1.0  # tracks within a degree
@@ -79,7 +81,7 @@ def test_each_rung_builds_and_runs_a_short_rollout(artifacts, name):
 @pytest.mark.slow
 def test_constant_schedules_are_the_gains_in_force(artifacts):
     cfg = evaluate_cfg(artifacts, duration_s=0.5)
-    reference = evaluate_stage.load_stage_reference(cfg)
+    reference = load_stage_reference(cfg)
     physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg())
     nominal = build_controller(cfg.ablation.rbf_mfac, physics)
     top = build_controller(cfg.ablation.rbf_mfac_max, physics)
@@ -98,18 +100,18 @@ def test_constant_schedules_are_the_gains_in_force(artifacts):
 @pytest.mark.slow
 def test_no_estimator_keeps_f_hat_identically_zero(artifacts):
     cfg = evaluate_cfg(artifacts, duration_s=4.0)
-    reference = evaluate_stage.load_stage_reference(cfg)
-    (without,) = evaluate_stage.run_controller(cfg, cfg.ablation.rbf_mfac_no_estimator, reference)
-    (with_rbf,) = evaluate_stage.run_controller(cfg, cfg.ablation.rbf_mfac, reference)
+    reference = load_stage_reference(cfg)
+    (without,) = run_controller(cfg, cfg.ablation.rbf_mfac_no_estimator, reference)
+    (with_rbf,) = run_controller(cfg, cfg.ablation.rbf_mfac, reference)
     assert np.all(without.estimate.f_hat == 0.0)
     assert np.abs(with_rbf.estimate.f_hat).max() > 1.0  # control: the estimator does learn
 
 
 def test_active_centres_lie_on_the_reference_and_overlap(artifacts, plant_cfg):
     cfg = evaluate_cfg(artifacts, duration_s=None)
-    reference = evaluate_stage.load_stage_reference(cfg)
+    reference = load_stage_reference(cfg)
     physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg())
-    active = evaluate_stage.build_for_reference(cfg.ablation.rbf_mfac_active, physics, reference)
+    active = build_for_reference(cfg.ablation.rbf_mfac_active, physics, reference)
     path = np.stack([reference.q, reference.qd, reference.q, reference.qd], axis=-1)  # (N, 3, 4)
     for j in range(3):
         centres = active._centres_rad[j]

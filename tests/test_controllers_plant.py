@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from sts_repro.controllers import build_controller
 from sts_repro.evaluation.rollout import simulate
-from sts_repro.stages.reference import build_reference
+from sts_repro.runs.subject import build_reference
 from sts_repro.task import SitToStandPhysics
 
 from .conftest import compose_config, controller_config

@@ -113,18 +113,17 @@ def test_the_lumped_term_is_measured_acceleration_minus_a_tau():
 
 @pytest.mark.slow
 def test_the_record_is_the_laws_estimate_at_each_tick(tmp_path):
-    from sts_repro.stages import evaluate as evaluate_stage
+    from sts_repro.runs.controller import build_for_reference, run_controller
+    from sts_repro.runs.subject import load_stage_reference
     from sts_repro.stages.reference import run as reference_run
     from sts_repro.task import SitToStandPhysics
 
     reference_run(compose_config("reference", f"paths.artifacts_dir={tmp_path}"))
     cfg = compose_config("evaluate", f"paths.artifacts_dir={tmp_path}", "evaluation.duration_s=4.0")
-    reference = evaluate_stage.load_stage_reference(cfg)
+    reference = load_stage_reference(cfg)
     physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg())
-    controller = evaluate_stage.build_for_reference(
-        cfg.ablation.rbf_mfac_active, physics, reference
-    )
-    (run,) = evaluate_stage.run_controller(cfg, cfg.ablation.rbf_mfac_active, reference)
+    controller = build_for_reference(cfg.ablation.rbf_mfac_active, physics, reference)
+    (run,) = run_controller(cfg, cfg.ablation.rbf_mfac_active, reference)
     # The torque over the tick ending at k came from the state at k - 1.
     qd = run.qvel[:, physics.dof_index]
     for k in (1, 1500, len(run.t) - 1):

@@ -173,7 +173,8 @@ def test_sweep_figure_draws_the_mean_over_seeds_and_the_paper_values():
 
 
 def test_reference_figure_draws_every_joint_the_human_joints_seat_off_and_phases():
-    from sts_repro.stages.reference import build_reference, reference_plot
+    from sts_repro.runs.subject import build_reference
+    from sts_repro.stages.reference import reference_plot
 
     ref, meta = build_reference(compose_reference())
     seat_off = int(meta["seat_off_index"])

@@ -30,7 +30,7 @@ def compose_reference(*overrides: str):
 
 @pytest.fixture(scope="module")
 def default_reference():
-    from sts_repro.stages.reference import build_reference
+    from sts_repro.runs.subject import build_reference
 
     return build_reference(compose_reference())
 
@@ -226,7 +226,7 @@ def test_the_check_starts_where_the_hips_leave_the_seat_if_before_seat_off(
 def test_the_arm_swing_is_what_lets_the_default_seated_ankle_reach_the_heel():
     """A control of the default's seated ankle: with the arms held along the torso the
     same seated posture cannot bring the COM over the heel at seat-off."""
-    from sts_repro.stages.reference import build_reference
+    from sts_repro.runs.subject import build_reference
 
     ref, meta = build_reference(compose_reference())
     assert meta["synthetic"]["seat_off_hip_needed_deg"] <= 105.0
@@ -245,7 +245,8 @@ def test_synthetic_with_the_recorded_seated_ankle_enters_the_support_after_seat_
     # With the recording's seated ankle (7 deg) trunk and hip flexion on the seat cannot
     # put the COM over the heel within the hip range: the cycle leans as far as it can
     # and the COM enters the support as the ankle and knee let it, and stays.
-    from sts_repro.stages.reference import build_reference, static_check
+    from sts_repro.runs.subject import build_reference
+    from sts_repro.stages.reference import static_check
     from sts_repro.task import SitToStandPhysics
 
     cfg = compose_reference(
@@ -270,7 +271,7 @@ def test_synthetic_with_the_recorded_seated_ankle_enters_the_support_after_seat_
 
 def test_the_plant_starts_at_the_first_sample_of_either_source(default_reference, tmp_path):
     """Seated at the reference's first sample, synthetic or recorded: zero start error."""
-    from sts_repro.stages.reference import build_reference
+    from sts_repro.runs.subject import build_reference
     from sts_repro.task import SitToStand, SitToStandPhysics
     from tests.conftest import JointPD
     from tests.test_reference_opensim import write_mot
@@ -302,7 +303,8 @@ def test_on_a_recording_the_hips_stay_on_the_seat_until_seat_off(tmp_path):
     shared recording's knee and ankle); held while seated (the default) the plant's
     hips leave the seat after seat-off; with the drift (``seated=recorded``, the
     control) they leave it long before."""
-    from sts_repro.stages.reference import build_reference, hips_leave_seat_index
+    from sts_repro.runs.subject import build_reference
+    from sts_repro.stages.reference import hips_leave_seat_index
     from sts_repro.task import SitToStandPhysics
 
     for path in _opensim_recordings(tmp_path):

@@ -307,7 +307,7 @@ def test_evaluation_schedules_gains_exactly_as_the_training_env(first_run, refer
     actions the deterministic actor chooses in the training env: one observation law."""
     from sts_repro.reference.io import load_reference
     from sts_repro.rl.env import make_gain_env
-    from sts_repro.stages.evaluate import run_controller
+    from sts_repro.runs.controller import run_controller
 
     root, _ = first_run
     out = root / "seed_0"

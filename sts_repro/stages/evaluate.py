@@ -29,43 +29,25 @@ import pandas as pd
 from omegaconf import DictConfig
 
 from sts_repro.artifacts import write_csv, write_text
-from sts_repro.controllers import build_controller
 from sts_repro.evaluation.metrics import (
     METRICS_CSV_COLUMNS,
     rollout_metrics,
     seed_mean_rows,
     t_interval,
 )
-from sts_repro.evaluation.rollout import Rollout, centre_of_pressure, simulate
+from sts_repro.evaluation.rollout import Rollout, centre_of_pressure
 from sts_repro.logging.rollout import write_evaluation_recording
 from sts_repro.logging.video import render_rollout_video
-from sts_repro.reference.io import load_reference
 from sts_repro.reference.trajectory import Reference
 from sts_repro.report import paper
 from sts_repro.report.estimator import estimator_figure, estimator_lines, estimator_table
 from sts_repro.report.figures import evaluation_figures
 from sts_repro.report.tables import fmt, markdown_table, write_table8, write_table9
-from sts_repro.rl.policy import load_gain_scheduler
+from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
+from sts_repro.runs.subject import EvaluationError, load_stage_reference
 from sts_repro.task import Disturbance, SitToStandPhysics
 
 logger = logging.getLogger(__name__)
-
-
-class EvaluationError(ValueError):
-    """A configuration or input problem of the evaluation or sweep stages (one line)."""
-
-
-def load_stage_reference(cfg: DictConfig) -> Reference:
-    """The first ``cfg.evaluation.duration_s`` (all for null) of the reference artifact
-    named by ``cfg.evaluation.reference_path``."""
-    path = Path(cfg.evaluation.reference_path)
-    if not path.exists():
-        raise EvaluationError(f"{path}: reference artifact not found (run `make reference`)")
-    try:
-        return load_reference(path).head(cfg.evaluation.duration_s)
-    except ValueError as error:
-        # Reference.head names its argument duration_s; the stage's key is evaluation.duration_s.
-        raise EvaluationError(f"evaluation.{error}") from None
 
 
 def selected_controllers(cfg: DictConfig) -> dict[str, DictConfig]:
@@ -86,63 +68,6 @@ def selected_controllers(cfg: DictConfig) -> dict[str, DictConfig]:
     return chosen
 
 
-def disturbance_from_config(node: Mapping) -> Disturbance | None:
-    """``None`` when ``node.joint`` is null, else the :class:`Disturbance` of the
-    ``disturbance`` node (:class:`sts_repro.config.DisturbanceConfig`)."""
-    if node["joint"] is None:
-        return None
-    return Disturbance(
-        joint=node["joint"],
-        magnitude_nm=node["magnitude_nm"],
-        start_s=node["start_s"],
-        duration_s=node["duration_s"],
-        sides=tuple(node["sides"]),
-    )
-
-
-def run_controller(
-    cfg: DictConfig,
-    controller_cfg: DictConfig,
-    reference: Reference,
-    disturbance: Disturbance | None = None,
-) -> list[Rollout]:
-    """Closed-loop rollouts of one controller config: one run, or one per trained seed
-    when the config has a ``scheduler`` (the proposed RBF-MFAC + TD3)."""
-    physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg(), cfg)
-    error_bound = np.deg2rad(float(cfg.evaluation.error_bound_deg))
-    step = float(cfg.evaluation.control_timestep_s)
-    scheduler_cfg = controller_cfg.get("scheduler")
-    if scheduler_cfg is None:
-        controller = build_for_reference(controller_cfg, physics, reference)
-        return [simulate(physics, controller, reference, disturbance, None, error_bound, step)]
-    rollouts = []
-    for seed in scheduler_cfg.seeds:
-        controller = build_for_reference(controller_cfg, physics, reference)
-        scheduler = load_gain_scheduler(scheduler_cfg, int(seed), controller_cfg)
-        rollouts.append(
-            simulate(
-                physics,
-                controller,
-                reference,
-                disturbance,
-                scheduler,
-                error_bound,
-                step,
-                seed=int(seed),
-            )
-        )
-    return rollouts
-
-
-def build_for_reference(controller_cfg: DictConfig, physics, reference: Reference):
-    """:func:`build_controller`, with an RBF network placed along ``reference`` when its
-    config asks for it (``rbf.along_reference``)."""
-    controller = build_controller(controller_cfg, physics)
-    if getattr(controller, "along_reference", False):
-        controller.place_centres_along(reference.q, reference.qd)
-    return controller
-
-
 def missing_inputs(controller_cfg: DictConfig) -> str | None:
     """Why a controller of a set cannot run yet (a trained policy or the tuned gain scales
     not written), or None."""
@@ -161,17 +86,6 @@ def ablation_controllers(cfg: DictConfig) -> dict[str, DictConfig]:
     if cfg.get("ablation") is None or cfg.get("controller") is not None or cfg.evaluation.only:
         return {}
     return dict(cfg.ablation)
-
-
-def missing_policies(controller_cfg: DictConfig) -> list[str]:
-    """Policy files a scheduled controller needs that do not exist."""
-    scheduler_cfg = controller_cfg.get("scheduler")
-    if scheduler_cfg is None:
-        return []
-    paths = [
-        Path(str(scheduler_cfg.policy_path).format(seed=int(seed))) for seed in scheduler_cfg.seeds
-    ]
-    return [str(p) for p in paths if not p.exists()]
 
 
 def evaluate_controllers(

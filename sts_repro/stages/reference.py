@@ -44,17 +44,12 @@ from sts_repro.joints import JOINTS
 from sts_repro.logging.blueprints import reference_blueprint
 from sts_repro.logging.recording import recording
 from sts_repro.logging.reference import log_reference
-from sts_repro.reference.io import ReferenceDataError, save_reference
-from sts_repro.reference.opensim import OpenSimSettings, opensim_kinematics
-from sts_repro.reference.phases import PhaseRule, detect_phase_events, label_phases
-from sts_repro.reference.processing import ProcessingSettings, process_kinematics
-from sts_repro.reference.synthetic import BalanceModel, SyntheticSettings, synthetic_cycle
+from sts_repro.reference.io import save_reference
 from sts_repro.reference.trajectory import HUMAN_JOINTS, PHASES, REFERENCE_JOINTS, Reference
+from sts_repro.runs.subject import build_reference
 from sts_repro.task import SitToStandPhysics
 
 logger = logging.getLogger(__name__)
-
-SOURCES = ("synthetic", "opensim")
 
 
 @dataclass(frozen=True)
@@ -162,65 +157,6 @@ def static_check(physics, ref: Reference, seat_off_index: int) -> StaticCheck:
         feet_only_from_s=float(ref.t[start]),
         hips_leave_seat_s=None if lift_off is None else float(ref.t[lift_off]),
     )
-
-
-def build_reference(cfg: Mapping) -> tuple[Reference, dict[str, Any]]:
-    """The reference of ``cfg.reference`` and what is known about how it was made.
-
-    The synthetic source balances its cycle on the plant seated at its own start,
-    ``reference.synthetic.seated_deg``.
-
-    Returns the reference and a meta dict with ``source``, ``seat_off_index``, the
-    phase start times and source details (the OpenSim file and window, or the synthetic
-    cycle's balance at seat-off).
-    """
-    rcfg = cfg["reference"]
-    source = str(rcfg["source"])
-    if source not in SOURCES:
-        raise ReferenceDataError(f"reference.source={source!r}: expected one of {SOURCES}")
-    settings = ProcessingSettings.from_config(rcfg)
-    rule = PhaseRule.from_config(rcfg["phases"])
-    meta: dict[str, Any] = {
-        "source": source,
-        "processing": {
-            "cutoff_hz": settings.cutoff_hz,
-            "filter_order": settings.filter_order,
-            "duration_s": settings.duration_s,
-            "rate_hz": settings.rate_hz,
-            "derivatives": "cubic spline through the filtered raw samples",
-        },
-    }
-    seat_off_index = None
-    if source == "synthetic":
-        syn = SyntheticSettings.from_config(rcfg["synthetic"])
-        seated = dict(zip(REFERENCE_JOINTS, syn.seated_deg, strict=True))
-        physics = SitToStandPhysics.from_config(cfg["plant"], seated)
-        cycle = synthetic_cycle(syn, BalanceModel(physics))
-        kin, window = process_kinematics(cycle.t, cycle.q, settings, None, "synthetic cycle")
-        seat_off_index = int(round(syn.seat_off * (len(kin.t) - 1)))
-        req = cycle.requirement
-        meta["synthetic"] = {
-            "raw_samples": len(cycle.t),
-            "seat_off_hip_needed_deg": req.hip_needed_deg,
-            "seat_off_trunk_needed_deg": req.trunk_needed_deg,
-            "seat_off_com_reach_m": req.reach_x_m,
-            "seat_off_com_target_m": req.target_x_m,
-            "com_target_behind_heel_m": cycle.com_behind_heel_m,
-        }
-    else:
-        os_settings = OpenSimSettings.from_config(rcfg["opensim"])
-        kin, window = opensim_kinematics(os_settings, settings)
-        meta["opensim"] = {
-            "path": str(os_settings.path),
-            "side": os_settings.side,
-            "signs": list(os_settings.signs),
-        }
-    meta["window_s"] = list(window)
-    events = detect_phase_events(kin.q[:, :3], kin.qd[:, :3], rule, seat_off_index)
-    ref = Reference.from_columns(kin.t, kin.q, kin.qd, kin.qdd, label_phases(events, len(kin.t)))
-    meta["seat_off_index"] = events.seat_off
-    meta["phase_start_s"] = events.times_s(kin.t)
-    return ref, meta
 
 
 def reference_csv(ref: Reference) -> bytes:

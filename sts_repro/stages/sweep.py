@@ -23,13 +23,8 @@ from sts_repro.evaluation.rollout import Rollout
 from sts_repro.logging.sweep import write_sweep_recording
 from sts_repro.report.figures import sweep_figure
 from sts_repro.report.tables import write_table10
-from sts_repro.stages.evaluate import (
-    EvaluationError,
-    disturbance_from_config,
-    load_stage_reference,
-    missing_policies,
-    run_controller,
-)
+from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
+from sts_repro.runs.subject import EvaluationError, load_stage_reference
 
 logger = logging.getLogger(__name__)
 

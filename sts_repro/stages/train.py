@@ -45,8 +45,7 @@ from sts_repro.rl.policy import load_policy
 from sts_repro.rl.seed_group import TrainedSeed, curve_frame
 from sts_repro.rl.train_settings import TrainSettings
 from sts_repro.rl.training import train
-from sts_repro.stages.reference import build_reference
-from sts_repro.stages.uncertainty import value_overrides
+from sts_repro.runs.subject import build_reference, value_overrides
 
 logger = logging.getLogger(__name__)
 

@@ -7,7 +7,7 @@ axis x level x controller x subject (x TD3 seed); its config is the study's prim
 config composed with the controller's and the level's overrides, then the subject's
 (:meth:`sts_repro.model.population.Subject.plant_overrides`). Every subject gets its own
 reference, built on its own plant as ``make reference`` would
-(:func:`sts_repro.stages.reference.build_reference`; the synthetic cycle is balanced on
+(:func:`sts_repro.runs.subject.build_reference`; the synthetic cycle is balanced on
 the plant, about 0.1 s per subject).
 
 A Hydra multirun job (:func:`run`) is one axis and one controller; it runs its cells in
@@ -41,7 +41,6 @@ import pandas as pd
 import rerun as rr
 import rerun.blueprint as rrb
 from hydra import compose
-from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
@@ -54,8 +53,8 @@ from sts_repro.model.population import Subject, perturb_segments, sample_populat
 from sts_repro.provenance import source_digest
 from sts_repro.reference.trajectory import Reference
 from sts_repro.report import uncertainty as study_report
-from sts_repro.stages.evaluate import disturbance_from_config, missing_policies, run_controller
-from sts_repro.stages.reference import build_reference
+from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
+from sts_repro.runs.subject import build_reference, value_overrides
 
 logger = logging.getLogger(__name__)
 
@@ -205,36 +204,6 @@ def is_value_override(override: str) -> bool:
     ``+group@package=x``), which needs the config composed again."""
     key = override.split("=", 1)[0]
     return not key.startswith(("+", "~")) and "." in key and "@" not in key and "/" not in key
-
-
-def _parsed(overrides: Sequence[str]) -> list:
-    return OverridesParser.create().parse_overrides(list(overrides)) if overrides else []
-
-
-@contextmanager
-def value_overrides(cfg: DictConfig, overrides: Sequence[str]) -> Iterator[DictConfig]:
-    """``cfg`` with each ``key=value`` of ``overrides`` set (parsed by Hydra's grammar,
-    checked by the key's schema) inside the ``with`` block and restored after it; an
-    unknown key is an error naming it. (Setting and restoring a few keys is much cheaper
-    than copying the typed config for every cell.)"""
-    previous = []
-    try:
-        for override in _parsed(overrides):
-            key = override.key_or_group
-            old = OmegaConf.select(cfg, key, default=_MISSING)
-            if old is _MISSING:
-                raise UncertaintyError(f"{override.input_line}: no key {key} in the config")
-            if OmegaConf.is_config(old):
-                old = OmegaConf.to_container(old)
-            previous.append((key, old))
-            OmegaConf.update(cfg, key, override.value(), merge=False)
-        yield cfg
-    finally:
-        for key, old in reversed(previous):
-            OmegaConf.update(cfg, key, old, merge=False)
-
-
-_MISSING = object()
 
 
 class CellConfigs:
