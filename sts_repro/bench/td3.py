@@ -253,14 +253,7 @@ def bench_update(
     try:
         for n_threads in threads:
             torch.set_num_threads(int(n_threads))
-            for fn in runners.values():
-                for _ in range(warmup):
-                    fn()
-            acc: dict[tuple[int, str], list[float]] = {key: [] for key in runners}
-            for _ in range(blocks):
-                for key, fn in runners.items():
-                    acc[key].append(_median_block_ms(fn, n_updates // blocks, 1))
-            ms = {key: statistics.median(vals) for key, vals in acc.items()}
+            ms = _interleaved_median_ms(runners, warmup, blocks, n_updates)
             for (k, variant), value in ms.items():
                 results.append(
                     {
@@ -270,21 +263,7 @@ def bench_update(
                         "ms_per_update": value,
                     }
                 )
-            single = ms[1, f"torchrl/{network}"]
-            for k in seed_counts:
-                group, plain = ms[k, f"torchrl/{network}"], ms[k, "plain"]
-                groups.append(
-                    {
-                        "threads": int(n_threads),
-                        "seeds": k,
-                        "ms_per_update": group,
-                        "ms_per_seed_update": group / k,
-                        "separate_processes_ms": k * single,
-                        "plain_ms": plain,
-                        "plain_ms_per_seed": plain / k,
-                        "overhead_over_plain": group / plain,
-                    }
-                )
+            groups += _seed_group_rows(ms, seed_counts, network, int(n_threads))
     finally:
         torch.set_num_threads(old_threads)
     return {
@@ -295,6 +274,45 @@ def bench_update(
         "results": results,
         "seed_groups": groups,
     }
+
+
+def _interleaved_median_ms(
+    runners: Mapping[tuple[int, str], Callable[[], Any]], warmup: int, blocks: int, n_updates: int
+) -> dict[tuple[int, str], float]:
+    """Each runner's median block time (ms per call) after ``warmup`` calls each, the
+    runners taking turns block by block (``n_updates // blocks`` calls a block)."""
+    for fn in runners.values():
+        for _ in range(warmup):
+            fn()
+    acc: dict[tuple[int, str], list[float]] = {key: [] for key in runners}
+    for _ in range(blocks):
+        for key, fn in runners.items():
+            acc[key].append(_median_block_ms(fn, n_updates // blocks, 1))
+    return {key: statistics.median(vals) for key, vals in acc.items()}
+
+
+def _seed_group_rows(
+    ms: Mapping[tuple[int, str], float], seed_counts: Sequence[int], network: str, n_threads: int
+) -> list[dict[str, Any]]:
+    """Per ``K`` of ``seed_counts``: the ``K``-seed group's update against ``K`` separate
+    one-seed updates and plain batched PyTorch of the same size."""
+    single = ms[1, f"torchrl/{network}"]
+    rows = []
+    for k in seed_counts:
+        group, plain = ms[k, f"torchrl/{network}"], ms[k, "plain"]
+        rows.append(
+            {
+                "threads": n_threads,
+                "seeds": k,
+                "ms_per_update": group,
+                "ms_per_seed_update": group / k,
+                "separate_processes_ms": k * single,
+                "plain_ms": plain,
+                "plain_ms_per_seed": plain / k,
+                "overhead_over_plain": group / plain,
+            }
+        )
+    return rows
 
 
 def training_targets(

@@ -374,19 +374,11 @@ def render_video(
     """
     qpos = np.asarray(qpos, dtype=float)
     times_s = np.asarray(times_s, dtype=float)
-    if qpos.ndim != 2 or qpos.shape[1] != model.nq:
-        raise VideoInputError(f"qpos has shape {qpos.shape}, expected (K, nq={model.nq})")
-    if times_s.shape != (qpos.shape[0],):
-        raise VideoInputError(f"times_s has shape {times_s.shape}, expected ({qpos.shape[0]},)")
-    if width % 2 or height % 2 or width <= 0 or height <= 0:
-        raise VideoInputError(f"video size {width}x{height} must be positive and even (yuv420p)")
-    if not 0 < fps <= 240:
-        raise VideoInputError(f"fps must be in (0, 240], got {fps!r}")
+    _check_video_input(model, qpos, times_s, width, height, fps)
     indices = frame_indices(times_s, fps)
     qpos = hold_last_finite(qpos)
 
     path = Path(path)
-    render_s = encode_s = 0.0
     with atomic_path(path) as tmp:
         with (
             OffscreenRenderer(
@@ -402,17 +394,7 @@ def render_video(
             stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
             stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
             stream.options = {"crf": str(int(crf)), "preset": preset, "bf": "0"}
-            for j, k in enumerate(indices):
-                t0 = time.perf_counter()
-                image = renderer.render(qpos[k])
-                if overlay is not None:
-                    draw_overlay(image, overlay(int(k)))
-                t1 = time.perf_counter()
-                frame = av.VideoFrame.from_ndarray(image, format="rgb24")
-                frame.pts = j
-                container.mux(stream.encode(frame))
-                encode_s += time.perf_counter() - t1
-                render_s += t1 - t0
+            render_s, encode_s = _encode_frames(renderer, container, stream, qpos, indices, overlay)
             t1 = time.perf_counter()
             container.mux(stream.encode(None))
         encode_s += time.perf_counter() - t1
@@ -428,6 +410,46 @@ def render_video(
         render_s=render_s,
         encode_s=encode_s,
     )
+
+
+def _check_video_input(
+    model: Any, qpos: np.ndarray, times_s: np.ndarray, width: int, height: int, fps: float
+) -> None:
+    """:class:`VideoInputError` for samples that do not fit ``model`` or a bad video size
+    or frame rate."""
+    if qpos.ndim != 2 or qpos.shape[1] != model.nq:
+        raise VideoInputError(f"qpos has shape {qpos.shape}, expected (K, nq={model.nq})")
+    if times_s.shape != (qpos.shape[0],):
+        raise VideoInputError(f"times_s has shape {times_s.shape}, expected ({qpos.shape[0]},)")
+    if width % 2 or height % 2 or width <= 0 or height <= 0:
+        raise VideoInputError(f"video size {width}x{height} must be positive and even (yuv420p)")
+    if not 0 < fps <= 240:
+        raise VideoInputError(f"fps must be in (0, 240], got {fps!r}")
+
+
+def _encode_frames(
+    renderer: OffscreenRenderer,
+    container: Any,
+    stream: Any,
+    qpos: np.ndarray,
+    indices: np.ndarray,
+    overlay: OverlayFn | None,
+) -> tuple[float, float]:
+    """Render frame ``j`` at sample ``indices[j]``, stamp it ``j`` and mux it; returns the
+    seconds spent rendering and encoding."""
+    render_s = encode_s = 0.0
+    for j, k in enumerate(indices):
+        t0 = time.perf_counter()
+        image = renderer.render(qpos[k])
+        if overlay is not None:
+            draw_overlay(image, overlay(int(k)))
+        t1 = time.perf_counter()
+        frame = av.VideoFrame.from_ndarray(image, format="rgb24")
+        frame.pts = j
+        container.mux(stream.encode(frame))
+        encode_s += time.perf_counter() - t1
+        render_s += t1 - t0
+    return render_s, encode_s
 
 
 def rollout_overlay(rollout: Rollout) -> OverlayFn:
