@@ -8,15 +8,13 @@ from .conftest import ROOT
 
 MAX_LINES = 80
 
-# Temporarily excluded while other sessions split them (issue 27): the closed loop, the TD3
-# agents and training loop, the config schemas and the rerun recording. Remove each entry
-# once its module is split.
+# Temporarily excluded while another session splits them (issue 27): the closed loop
+# (task.py), the TD3 agents and the training loop. Remove each entry once its module is
+# split. (config.py and logging/recording.py, excluded at first, are split already.)
 EXCLUDED = {
     "sts_repro/task.py",
     "sts_repro/rl/agents.py",
     "sts_repro/rl/training.py",
-    "sts_repro/config.py",
-    "sts_repro/logging/recording.py",
 }
 
 
