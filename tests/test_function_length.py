@@ -8,25 +8,14 @@ from .conftest import ROOT
 
 MAX_LINES = 80
 
-# Temporarily excluded while another session splits them (issue 27): the closed loop
-# (task.py), the TD3 agents and the training loop. Remove each entry once its module is
-# split. (config.py and logging/recording.py, excluded at first, are split already.)
-EXCLUDED = {
-    "sts_repro/task.py",
-    "sts_repro/rl/agents.py",
-    "sts_repro/rl/training.py",
-}
-
 
 def long_functions(root: Path, max_lines: int = MAX_LINES) -> list[str]:
     """``<path>:<line> <name> (<n> lines)`` of every function under ``root``'s
-    ``sts_repro/`` and ``pipelines/`` longer than ``max_lines``, but the excluded files'."""
+    ``sts_repro/`` and ``pipelines/`` longer than ``max_lines``."""
     found = []
     for package in ("sts_repro", "pipelines"):
         for path in sorted((root / package).rglob("*.py")):
             relative = path.relative_to(root).as_posix()
-            if relative in EXCLUDED:
-                continue
             for node in ast.walk(ast.parse(path.read_text(), filename=relative)):
                 if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                     first = min([node.lineno, *(d.lineno for d in node.decorator_list)])
