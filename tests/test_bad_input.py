@@ -159,12 +159,12 @@ def test_unknown_controller_in_evaluation_only(capsys, artifacts):
     evaluate_fails(capsys, artifacts, ["evaluation.only=[pid,nosuch]"], "evaluation.only", "nosuch")
 
 
-def test_controller_target_outside_the_allowlist(capsys, artifacts):
+def test_controller_target_that_is_not_a_class(capsys, artifacts):
     evaluate_fails(
         capsys,
         artifacts,
         ["controller=pid", "controller._target_=os.system"],
-        "controller._target_='os.system' is not a project controller",
+        "controller._target_='os.system': Located non-class",
     )
 
 
@@ -406,8 +406,9 @@ def _calls(tree):
 def test_no_code_is_loaded_or_evaluated_from_files_or_config():
     """A static scan of the library and entry points: ``torch.load`` only with
     ``weights_only=True``, ``np.load`` never with ``allow_pickle=True``, no ``eval``/``exec``,
-    no ``pickle``/``yaml.load``/Hydra ``instantiate``, and the one ``import_module`` on a
-    config value sits behind the controller allowlist."""
+    no ``pickle``/``yaml.load``, and Hydra's ``instantiate`` only where a controller
+    config names its class (a config is trusted code there, as in any Hydra project:
+    docs/controllers.md)."""
     import ast
 
     sources = sorted((ROOT / "sts_repro").rglob("*.py")) + sorted((ROOT / "pipelines").glob("*.py"))
@@ -422,7 +423,18 @@ def test_no_code_is_loaded_or_evaluated_from_files_or_config():
         for node, owner, name in _calls(tree):
             keywords = {k.arg: k.value for k in node.keywords}
             assert name not in ("eval", "exec") or owner, f"{where}:{node.lineno} {name}()"
-            assert name not in ("instantiate", "unsafe_load"), f"{where}:{node.lineno}"
+            assert name != "unsafe_load", f"{where}:{node.lineno}"
+            if name == "instantiate":
+                function = next(
+                    f
+                    for f in ast.walk(tree)
+                    if isinstance(f, ast.FunctionDef)
+                    and f.lineno <= node.lineno <= (f.end_lineno or 0)
+                )
+                assert (where, function.name) == (
+                    "sts_repro/controllers/__init__.py",
+                    "_instantiate",
+                ), f"{where}:{node.lineno}"
             if owner == "yaml":
                 assert name in ("safe_load", "safe_dump", "dump"), f"{where}:{node.lineno}"
             if owner == "torch" and name == "load":
@@ -436,14 +448,4 @@ def test_no_code_is_loaded_or_evaluated_from_files_or_config():
                 assert pickle is None or (
                     isinstance(pickle, ast.Constant) and pickle.value is False
                 ), f"{where}:{node.lineno}: np.load with allow_pickle"
-            if name == "import_module" and where == "sts_repro/controllers/__init__.py":
-                # build_controller imports only a target it found in CONTROLLER_TARGETS.
-                function = next(
-                    f
-                    for f in ast.walk(tree)
-                    if isinstance(f, ast.FunctionDef)
-                    and f.lineno <= node.lineno <= (f.end_lineno or 0)
-                )
-                assert function.name == "build_controller"
-                assert "CONTROLLER_TARGETS" in ast.unparse(function)
     assert torch_loads >= 2  # the policy loader and the training checkpoint

@@ -20,20 +20,30 @@ one mapping per gain with one value per joint type, e.g.
 ``kp: {hip: 300, knee: 150, ankle: 100}``, so that a single override changes a single
 gain (``controller.kp.hip=250``). :func:`build_controller` turns such a config into a
 controller; the schema has already refused unknown keys and non-numbers, the controllers
-check what it cannot say (signs, choices among names). It never imports code named by a
-config: ``_target_`` is looked up in :data:`CONTROLLER_TARGETS`.
+check what it cannot say (signs, choices among names).
+
+Any other importable class that implements the protocol may be named by ``_target_``
+(a user's module on ``PYTHONPATH``, an installed package): a config is trusted code, as
+in any Hydra project. Such a class is built by Hydra's ``instantiate`` from the config's
+keys, with ``model=`` the nominal model (:func:`controller_model`, never the plant) when
+its constructor takes a ``model``, or by its own ``from_config(params, physics)`` when it
+has one, and is checked once on a first tick (:func:`check_protocol`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import importlib
+import inspect
+import logging
 import math
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+import hydra.utils
 import mujoco
 import numpy as np
+from hydra.errors import InstantiationException
+from omegaconf import DictConfig, OmegaConf
 
 from sts_repro.controllers.base import Controller
 from sts_repro.joints import JOINTS
@@ -42,6 +52,7 @@ __all__ = [
     "CONTROLLER_TARGETS",
     "ControllerConfigError",
     "build_controller",
+    "check_protocol",
     "controller_model",
     "keyframe_posture",
     "preserved_state",
@@ -56,7 +67,8 @@ CONTROLLER_TARGETS: dict[str, str] = {
     "sts_repro.controllers.smc.SMC": "smc",
     "sts_repro.controllers.rbf_mfac.RBFMFAC": "rbf_mfac",
 }
-"""The only classes a config may name, mapped to the controller family they implement."""
+"""The project's own classes, mapped to the controller family they implement; they are
+built by their ``from_config`` and tested by the suite, so :func:`check_protocol` skips them."""
 
 _DEFAULT_TARGET_BY_NAME: dict[str, str] = {
     "pid": "sts_repro.controllers.pid.PID",
@@ -204,18 +216,25 @@ def build_controller(cfg: Mapping[str, Any], physics: Any) -> Controller:
 
     Parameters
     ----------
-    cfg : a ``controller`` node (its schema in :mod:`sts_repro.config`) with ``_target_``
-        (one of :data:`CONTROLLER_TARGETS`; if absent, ``name`` selects the default
-        class), ``name``, ``error_unit`` and the gains of that controller. A ``scheduler``
-        (the proposed controller's TD3 layer above it) is not read here.
-    physics : the plant. Every controller takes its torque limits from
+    cfg : a ``controller`` node with ``_target_`` (an importable class; if absent,
+        ``name`` selects a default class of :data:`CONTROLLER_TARGETS`) and ``name``. The
+        project's classes read their schema's keys (:mod:`sts_repro.config`); a
+        ``scheduler`` (the proposed controller's TD3 layer above it) is not read here.
+    physics : the plant. Every project controller takes its torque limits from
         ``physics.torque_limits_nm()``; LQR and SMC read their model of it
         (:func:`controller_model`: ``set_posture``, ``closed_loop_dynamics``).
+
+    A class with ``from_config(params, physics)`` is built by it; any other by
+    ``hydra.utils.instantiate`` with the config's keys as its constructor's arguments
+    (``model_source`` aside) and, when the constructor takes ``model``,
+    ``model=controller_model(cfg, physics)``: the nominal model, never the plant. A
+    class outside :data:`CONTROLLER_TARGETS` is then checked by :func:`check_protocol`.
 
     Raises
     ------
     ControllerConfigError
-        One line naming the unknown target or name, or the invalid value.
+        One line naming the unknown target or name, the class and what it lacks, or the
+        invalid value.
     """
     target = cfg.get("_target_")
     name = cfg.get("name")
@@ -226,13 +245,82 @@ def build_controller(cfg: Mapping[str, Any], physics: Any) -> Controller:
                 f"{', '.join(sorted(_DEFAULT_TARGET_BY_NAME))}"
             )
         target = _DEFAULT_TARGET_BY_NAME[name]
-    if target not in CONTROLLER_TARGETS:
-        raise ControllerConfigError(
-            f"controller._target_={target!r} is not a project controller; allowed: "
-            f"{', '.join(sorted(CONTROLLER_TARGETS))}"
-        )
     if not name:
         raise ControllerConfigError(f"controller.name={name!r} must be a non-empty string")
-    module_name, class_name = target.rsplit(".", 1)
-    cls = getattr(importlib.import_module(module_name), class_name)
-    return cls.from_config(cfg, physics)
+    cls = controller_class(str(target))
+    if hasattr(cls, "from_config"):
+        controller = cls.from_config(cfg, physics)
+    else:
+        controller = _instantiate(cls, str(target), cfg, physics)
+    if target not in CONTROLLER_TARGETS:
+        check_protocol(controller, str(target), physics)
+    return controller
+
+
+def controller_class(target: str) -> type:
+    """The class ``target`` names (``module.Class``), imported by Hydra's ``get_class``;
+    refused in one line unless it has ``torque`` and ``reset``."""
+    # get_class logs the failure on top of raising it; the one-line error below says it.
+    hydra_log = logging.getLogger("hydra.utils")
+    level = hydra_log.level
+    hydra_log.setLevel(logging.CRITICAL)
+    try:
+        cls = hydra.utils.get_class(target)
+    except (ImportError, ValueError) as error:
+        reason = str(error).splitlines()[-1] if isinstance(error, ImportError) else str(error)
+        raise ControllerConfigError(f"controller._target_={target!r}: {reason}") from None
+    finally:
+        hydra_log.setLevel(level)
+    for method in ("torque", "reset"):
+        if not callable(getattr(cls, method, None)):
+            raise ControllerConfigError(
+                f"controller._target_={target!r}: class {cls.__qualname__} has no {method}() "
+                "method (sts_repro.controllers.base.Controller)"
+            )
+    return cls
+
+
+def _instantiate(cls: type, target: str, cfg: Mapping[str, Any], physics: Any) -> Controller:
+    """``hydra.utils.instantiate`` of ``cfg`` (without ``model_source``), with the nominal
+    model as ``model`` when ``cls`` takes one."""
+    plain = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    params = {k: v for k, v in plain.items() if k != "model_source"}
+    extra = {}
+    if "model" in inspect.signature(cls).parameters:
+        extra["model"] = controller_model(cfg, physics)
+    try:
+        return hydra.utils.instantiate(params, _convert_="all", **extra)
+    except InstantiationException as error:
+        reason = " ".join(str(error).split())
+        raise ControllerConfigError(f"controller._target_={target!r}: {reason}") from None
+
+
+def check_protocol(controller: Any, target: str, physics: Any) -> None:
+    """Refuse, in one line naming the class, a built controller that breaks the protocol
+    (:class:`~sts_repro.controllers.base.Controller`): no non-empty string ``name``, or a
+    first tick whose torque is not a finite ``(2, 3)`` array.
+
+    The tick is the plant's current state tracking itself at rest (``q_ref`` its right
+    leg's angles, zero reference rates) at time 0, the state every stage builds its
+    controllers on; ``reset()`` then clears what it left, so the episode starts afresh.
+    """
+    where = f"controller._target_={target!r}: class {type(controller).__qualname__}"
+    name = getattr(controller, "name", None)
+    if not isinstance(name, str) or not name:
+        raise ControllerConfigError(f"{where} has no name (a non-empty str attribute)")
+    try:
+        q = np.asarray(physics.joint_angles(), dtype=float)
+        qd = np.zeros_like(q)
+    except AttributeError:  # a test's toy plant without joint state
+        q, qd = np.zeros((2, 3)), np.zeros((2, 3))
+    rest = np.zeros(3)
+    torque = np.asarray(controller.torque(0.0, q, qd, q[0].copy(), rest, rest), dtype=float)
+    if torque.shape != (2, 3):
+        raise ControllerConfigError(
+            f"{where}: torque() returned shape {torque.shape} on the first tick, expected (2, 3)"
+        )
+    if not np.isfinite(torque).all():
+        raise ControllerConfigError(
+            f"{where}: torque() returned a non-finite value on the first tick"
+        )
+    controller.reset()
