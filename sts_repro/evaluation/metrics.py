@@ -114,6 +114,15 @@ def tracking_metrics(error_deg: np.ndarray, torque_nm: np.ndarray) -> dict[str, 
     }
 
 
+def torque_step_nm(torque: np.ndarray) -> np.ndarray:
+    """(3,) mean ``|tau(k) - tau(k - 1)|`` per tick of each joint, both legs pooled, from
+    the first command on (tick 0 precedes it): the torque's smoothness."""
+    commanded = np.asarray(torque, dtype=float)[1:]
+    if len(commanded) < 2:
+        return np.full(3, np.nan)
+    return np.abs(np.diff(commanded, axis=0)).mean(axis=(0, 1))
+
+
 def rollout_metrics(rollout: Rollout) -> list[dict]:
     """Rows of :data:`METRICS_CSV_COLUMNS` for hip, knee, ankle and average.
 

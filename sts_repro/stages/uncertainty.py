@@ -45,7 +45,7 @@ from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
 
 from sts_repro.artifacts import write_csv, write_json
-from sts_repro.evaluation.metrics import tracking_metrics
+from sts_repro.evaluation.metrics import torque_step_nm, tracking_metrics
 from sts_repro.evaluation.rollout import Rollout
 from sts_repro.joints import JOINTS
 from sts_repro.logging.recording import recording
@@ -281,15 +281,6 @@ def cell_done(stem: Path, key: str) -> bool:
 
 
 # ------------------------------------------------------------------------------ one cell
-
-
-def torque_step_nm(torque: np.ndarray) -> np.ndarray:
-    """(3,) mean ``|tau(k) - tau(k - 1)|`` per tick of each joint, both legs pooled, from
-    the first command on (tick 0 precedes it): the torque's smoothness."""
-    commanded = np.asarray(torque, dtype=float)[1:]
-    if len(commanded) < 2:
-        return np.full(3, np.nan)
-    return np.abs(np.diff(commanded, axis=0)).mean(axis=(0, 1))
 
 
 def cell_rows(rollout: Rollout, cell: Cell, cfg: DictConfig, key: str) -> pd.DataFrame:
