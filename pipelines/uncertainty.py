@@ -36,7 +36,10 @@ class AggregateUncertainty(Callback):
 @hydra.main(config_path="../conf", config_name="uncertainty", version_base=None)
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(1)
-    overrides = list(HydraConfig.get().overrides.task)
+    hydra_cfg = HydraConfig.get()
+    # A user's config directories (hydra.searchpath) reach the cells' configs too.
+    searchpath = [o for o in hydra_cfg.overrides.hydra if o.startswith(uncertainty.SEARCHPATH)]
+    overrides = [*hydra_cfg.overrides.task, *searchpath]
     job = f"{cfg.uncertainty.axis}__{cfg.uncertainty.controller}"
     run_stage(
         "uncertainty job",

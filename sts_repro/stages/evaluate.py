@@ -11,7 +11,8 @@ The ablation ladder (``ablation``, ``conf/controllers/ablation.yaml``) runs besi
 evaluated set when the whole set runs (no ``controller``, no ``evaluation.only``): a
 rung named like one of ``controllers`` is that run, the others run here. Its rows go to
 ``ablation.csv`` and its table to ``ablation.md``/``.tex``, never to ``metrics.csv``, and
-Table 8 holds the paper's five only. Every run with an RBF network adds its estimator's
+Table 8 holds the evaluated set only: the paper's five and any controller added to
+``controllers`` (docs/controllers.md). Every run with an RBF network adds its estimator's
 metrics (``estimator.csv``, ``estimator.md``: :mod:`sts_repro.report.estimator`) and
 ``figures/fig_estimator.png/pdf``.
 """
@@ -169,11 +170,11 @@ def write_outputs(
     seated_deg: Mapping,
     ladder_runs: Sequence[Rollout] = (),
 ):
-    """Table 8 (the paper's controllers only), Figs. 9-13, the estimator's outputs of
+    """Table 8 (the evaluated set, not the ladder), Figs. 9-13, the estimator's outputs of
     every run with an RBF network (``rollouts`` and ``ladder_runs``) and the rerun
     recording (on the plant seated at ``seated_deg``; videos of ``rollouts`` only);
     returns the paths written."""
-    tables = write_table8(metrics[metrics["controller"].isin(paper.CONTROLLERS)], out_dir)
+    tables = write_table8(metrics, out_dir)
     logger.info("%s", tables[0].read_text())
     if metrics["seed"].notna().any() and "mfac" in set(metrics["controller"]):
         tables += write_table9(metrics, out_dir)

@@ -30,7 +30,7 @@ import json
 import logging
 import re
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +60,9 @@ logger = logging.getLogger(__name__)
 
 CONFIG_NAME = "uncertainty"
 """The primary config a cell's config is composed from (``conf/uncertainty.yaml``)."""
+
+SEARCHPATH = "hydra.searchpath="
+"""The one Hydra override a cell's config keeps: a user's config directories."""
 
 NOMINAL = "nominal"
 """The subject id of the config's own subject (``plant.subject``)."""
@@ -156,8 +159,12 @@ def axis_levels(ucfg: Mapping) -> dict[str, list[Level]]:
     return result
 
 
-def controller_overrides(ucfg: Mapping) -> dict[str, tuple[str, ...]]:
-    """``{name: overrides}`` of ``uncertainty.controllers``."""
+def controller_overrides(
+    ucfg: Mapping, configured: Iterable[str] = ()
+) -> dict[str, tuple[str, ...]]:
+    """``{name: overrides}`` of ``uncertainty.controllers``, then every name of
+    ``configured`` (the keys of ``controllers``) not among them, with no overrides: a
+    controller added to the set (``+controller@controllers.<name>=<name>``) joins the study."""
     entries = ucfg["controllers"]
     if not entries:
         raise UncertaintyError(f"{_key('controllers')}: no controllers")
@@ -166,6 +173,8 @@ def controller_overrides(ucfg: Mapping) -> dict[str, tuple[str, ...]]:
         if not isinstance(entry, Mapping) or not entry.get("name"):
             raise UncertaintyError(f"{_key('controllers')}[{i}]: needs a name and overrides")
         result[str(entry["name"])] = tuple(map(str, entry.get("overrides", []) or []))
+    for name in configured:
+        result.setdefault(str(name), ())
     return result
 
 
@@ -212,7 +221,10 @@ class CellConfigs:
     set of choices; :meth:`cell_config` sets the cell's values on it."""
 
     def __init__(self, base_overrides: Sequence[str]):
-        self.base = [o for o in base_overrides if not o.startswith("hydra")]
+        # Hydra's own overrides but the search path, where a user's config files are found.
+        self.base = [
+            o for o in base_overrides if not o.startswith("hydra") or o.startswith(SEARCHPATH)
+        ]
         self._composed: dict[tuple[str, ...], DictConfig] = {}
 
     def composed(self, overrides: Sequence[str]) -> DictConfig:
@@ -405,7 +417,7 @@ def run(cfg: DictConfig, base_overrides: Sequence[str] = ()) -> dict[str, Any]:
     """
     ucfg = cfg.uncertainty
     levels = axis_levels(ucfg)
-    controllers = controller_overrides(ucfg)
+    controllers = controller_overrides(ucfg, cfg.controllers)
     axis, name = ucfg.axis, ucfg.controller
     if axis is None or str(axis) not in levels:
         raise UncertaintyError(f"{_key('axis')}={axis!r}: expected one of {', '.join(levels)}")
@@ -448,7 +460,7 @@ def planned_cell_files(cfg: DictConfig) -> list[Path]:
             subject_ids = [
                 NOMINAL if s is None else s.subject_id for s in axis_subjects(ucfg, axis, level)
             ]
-            for controller in controller_overrides(ucfg):
+            for controller in controller_overrides(ucfg, cfg.controllers):
                 folder = cells_dir(cfg) / axis / level.name / controller
                 found = {}
                 for path in folder.glob("*.csv"):
