@@ -120,7 +120,11 @@ def test_every_failure_is_named_in_its_row(planted):
     assert by.loc["fragile", "fails"] == "friction 50 %"
     assert by.loc["lost", "fails"] == "default rise"
     assert by.loc["careful", "fails"] == "sweep from 9 Nm (knee)"
-    assert by.loc["careful", "first_failure"] == "9 Nm, knee"
+    assert (by.loc["careful", "first_failure_nm"], by.loc["careful", "first_failure_at"]) == (
+        9.0,
+        "knee",
+    )
+    assert np.isnan(by.loc["steady", "first_failure_nm"])
     # A sweep failure does not move careful: the rule reads the nominal task and the study.
     assert list(table["controller"]) == ["steady", "careful", "fragile", "lost"]
     markdown = ranking_markdown(table)
@@ -136,7 +140,8 @@ def test_the_ladders_first_failure_is_its_smallest_failing_magnitude():
         study_rows("pd", "disturbance", [False, True, True], ladder=[12.0, 25.0, 50.0])
     )
     row = ranking(metrics, results=results).iloc[0]
-    assert row["first_failure"] == "25 Nm, hip (right)"
+    assert (row["first_failure_nm"], row["first_failure_at"]) == (25.0, "hip (right)")
+    assert "| 25 Nm, hip (right) |" in ranking_markdown(ranking(metrics, results=results))
     assert row["fails"] == "disturbance 67 %"
     assert np.isnan(row["study_failure_rate"])  # the ladder is not the sort's failure rate
 

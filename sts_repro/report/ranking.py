@@ -15,8 +15,9 @@ missing):
   averaged) of its evaluation runs;
 - per axis of the uncertainty study (``results.csv``): ``<axis>_failure_rate`` and
   ``<axis>_rmse_median_deg`` over the axis's runs (every level, subject and seed);
-- ``first_failure``: the smallest disturbance at which a run failed: one that diverged
-  in the sweep (``robustness.csv``) or failed on the study's disturbance ladder;
+- ``first_failure_nm`` and ``first_failure_at``: the smallest disturbance (Nm) at which
+  a run failed, one that diverged in the sweep (``robustness.csv``) or failed on the
+  study's disturbance ladder, and its joint (and legs); NaN and empty when none did;
 - ``fails``: where it failed: the evaluation (default rise, recorded rises), the sweep,
   each axis of the study. Empty only when it failed nowhere it ran.
 
@@ -27,10 +28,13 @@ failure is never averaged away.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from sts_repro.artifacts import write_csv, write_text
+from sts_repro.evaluation.metrics import torque_step_nm
 from sts_repro.joints import JOINTS
 from sts_repro.report.tables import fmt, markdown_table
 from sts_repro.report.uncertainty import _ladder, failure_magnitudes, prepare_results
@@ -173,10 +177,10 @@ def ranking(
     for row in frame.to_dict("records"):
         found = (sweep.get(row["controller"]), row.get("ladder_failure"))
         candidates = [c for c in found if isinstance(c, tuple)]
-        first = min(candidates, key=lambda c: c[0]) if candidates else None
-        firsts.append(NOT_AVAILABLE if first is None else f"{first[0]:g} Nm, {first[1]}")
+        firsts.append(min(candidates, key=lambda c: c[0]) if candidates else (np.nan, ""))
         fails.append(_where_it_fails(row, axes, sweep.get(row["controller"])))
-    frame["first_failure"] = firsts
+    frame["first_failure_nm"] = [magnitude for magnitude, _ in firsts]
+    frame["first_failure_at"] = [where for _, where in firsts]
     frame["fails"] = fails
     rmse = frame["rmse_default_deg"].where(
         frame["rmse_default_deg"].notna(), frame["rmse_rises_deg"]
@@ -196,6 +200,12 @@ def _rate_and_median(row: Mapping, axis: str) -> str:
     if not np.isfinite(rate):
         return NOT_AVAILABLE
     return f"{100 * rate:.0f} % / {fmt(row[f'{axis}_rmse_median_deg'])}"
+
+
+def _first_failure(row: Mapping) -> str:
+    if not np.isfinite(row["first_failure_nm"]):
+        return NOT_AVAILABLE
+    return f"{row['first_failure_nm']:g} Nm, {row['first_failure_at']}"
 
 
 def _value(value: float, digits: int = 3) -> str:
@@ -234,7 +244,7 @@ def ranking_markdown(table: pd.DataFrame) -> str:
                 _value(row["peak_over_floor"], 2),
                 _value(row["torque_step_nm"], 3),
                 *(_rate_and_median(row, axis) for axis in axes),
-                row["first_failure"],
+                _first_failure(row),
                 f"FAILS: {row['fails']}" if row["fails"] else "none",
             ]
         )
@@ -247,3 +257,21 @@ def ranking_markdown(table: pd.DataFrame) -> str:
         "reference needs there. n/a: not run or no artifact.\n\n"
         + markdown_table(header, rows, left=2)
     )
+
+
+def torque_steps(runs: Sequence) -> dict[str, float]:
+    """Per controller of ``runs`` (:class:`~sts_repro.evaluation.rollout.Rollout`), the
+    torque step over the joints, averaged over its runs (its seeds)."""
+    steps: dict[str, list[float]] = {}
+    for run in runs:
+        steps.setdefault(run.controller, []).append(float(np.mean(torque_step_nm(run.torque))))
+    return {controller: float(np.mean(values)) for controller, values in steps.items()}
+
+
+def write_ranking(table: pd.DataFrame, out_dir: str | Path) -> list[Path]:
+    """``ranking.csv`` and ``ranking.md`` into ``out_dir``."""
+    out_dir = Path(out_dir)
+    return [
+        write_csv(out_dir / "ranking.csv", table),
+        write_text(out_dir / "ranking.md", ranking_markdown(table)),
+    ]

@@ -35,10 +35,10 @@ from omegaconf import DictConfig, OmegaConf
 from sts_repro.artifacts import write_text
 from sts_repro.provenance import package_versions, read_stamps
 from sts_repro.reference.io import ReferenceDataError, load_reference, load_reference_meta
-from sts_repro.report import claims, figures, paper, stiffness, tables
+from sts_repro.report import claims, figures, paper, ranking, stiffness, tables
 from sts_repro.report.tables import ReportInputError
 from sts_repro.report.torque_floor import torque_floor
-from sts_repro.report.uncertainty import uncertainty_section
+from sts_repro.report.uncertainty import prepare_results, uncertainty_section
 from sts_repro.task import SitToStandPhysics
 
 STAGE_ORDER: tuple[str, ...] = ("reference", "train", "evaluate", "sweep", "report", "bench")
@@ -215,6 +215,32 @@ def _units_section(robustness: pd.DataFrame | None, cfg: DictConfig, duration_s)
     fraction = float(cfg.disturbance.duration_s) / float(duration_s)
     table = stiffness.stiffness_table(robustness, fraction)
     return text + stiffness.stiffness_markdown(table, fraction)
+
+
+def _ranking_section(
+    metrics: pd.DataFrame,
+    floor: pd.DataFrame | None,
+    runs: list,
+    robustness: pd.DataFrame | None,
+    uncertainty_dir: Path,
+    report_dir: Path,
+) -> tuple[str, list[Path]]:
+    """The ranking of every controller of ``metrics.csv`` (:mod:`sts_repro.report.ranking`)
+    from the evaluation, the sweep and the uncertainty study's ``results.csv``; its
+    section and the files written (``ranking.csv``, ``ranking.md``)."""
+    results_path = uncertainty_dir / "results.csv"
+    results = None
+    if results_path.exists():
+        results = prepare_results(read_csv(results_path), str(results_path))
+    table = ranking.ranking(metrics, floor, ranking.torque_steps(runs), robustness, results)
+    written = ranking.write_ranking(table, report_dir)
+    missing = [
+        f"`{path}`"
+        for path, value in ((results_path, results), ("robustness.csv", robustness))
+        if value is None
+    ]
+    note = f"Without {', '.join(missing)}: those columns read n/a.\n" if missing else ""
+    return "## Ranking of every controller\n\n" + written[1].read_text() + note, written
 
 
 # -------------------------------------------------------------------------------- run
@@ -445,6 +471,16 @@ def run(cfg: DictConfig) -> dict:
     sections.append(_units_section(inputs.robustness, cfg, duration_s))
     sections.append(_ablation_section(inputs.evaluation_dir, report_dir))
     sections.append(uncertainty_section(artifacts_dir / "uncertainty", report_dir))
+    ranking_text, ranking_files = _ranking_section(
+        inputs.metrics,
+        inputs.floor,
+        inputs.runs,
+        inputs.robustness,
+        artifacts_dir / "uncertainty",
+        report_dir,
+    )
+    sections.insert(0, ranking_text)
+    written += ranking_files
 
     metrics, ladder = inputs.metrics, inputs.ladder
     evidence = metrics if ladder is None else pd.concat([metrics, ladder], ignore_index=True)
