@@ -8,12 +8,13 @@ import pytest
 from sts_repro.reference.io import ReferenceDataError
 from sts_repro.reference.opensim import (
     OpenSimSettings,
-    detect_rise_window,
     load_mot_kinematics,
     opensim_kinematics,
     read_mot,
+    read_recording,
 )
 from sts_repro.reference.processing import ProcessingSettings
+from sts_repro.reference.rises import detect_rises
 
 RECORDING = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim"
 RECORDING_MOT = RECORDING / "STS1_first_rise.mot"
@@ -110,8 +111,12 @@ def test_reads_the_real_recording():
     assert deg[0, 0] + deg[0, 2] - deg[0, 1] + deg[0, 3] == pytest.approx(16.6, abs=0.05)
     assert abs(deg[:, 0].max() - 101.9) < 0.5 and abs(t[np.argmax(deg[:, 0])] - 0.38) < 0.03
     kin, window = opensim_kinematics(OpenSimSettings(path=RECORDING_MOT), ProcessingSettings())
-    # Detected: the hip already flexes at t=0; the first upright minimum near 0.92-0.96 s.
-    assert window[0] == 0.0 and 0.9 <= window[1] <= 0.97
+    # Detected: one rise; the hip already flexes at t=0, so it starts at the first sample
+    # (seated); it ends at the first upright minimum, 0.96 s (as before every rise of a
+    # file was detected).
+    recording = read_recording(OpenSimSettings(path=RECORDING_MOT), ProcessingSettings())
+    assert len(recording.rises) == 1 and recording.rises[0].window_s == window
+    assert window == (0.0, pytest.approx(0.96, abs=1e-9))
     assert kin.q.shape == (10001, 6)
     assert np.rad2deg(kin.q[-1, :2]).max() < 10.0
 
@@ -144,7 +149,8 @@ def test_detects_the_rise_window_of_a_written_file(tmp_path):
     pad = int(rate)
     q_full = np.vstack([np.repeat(q[:1], pad, 0), q, np.repeat(q[-1:], pad, 0)])
     t_full = np.arange(q_full.shape[0]) / rate
-    start, end = detect_rise_window(t_full, q_full)
+    (rise,) = detect_rises(t_full, q_full)
+    start, end = rise.window_s
     assert abs(start - 1.0) < 0.05  # the rise starts after the first quiet second
     assert abs(end - (1.0 + 0.9 * t[-1])) < 0.1  # and ends where hip and knee reach 0
 

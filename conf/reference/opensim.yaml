@@ -24,10 +24,17 @@ opensim:
   # plant's hips off the seat: README, the reference).
   seated: hold
   seated_release_fraction: 0.1
-  window:                 # rise window in the file's time, s; null: detected
-    start_s: null
+  # Which rise of the file (sts_repro/reference/rises.py): auto (the first complete
+  # one), k (the k-th, from 1) or all (one reference each, under rises/rise_<k>/;
+  # docs/recordings.md). The stage lists every rise it finds first.
+  rise: auto
+  window:                 # a hand-chosen window in the file's time, s, overriding rise;
+    start_s: null         # it must start seated. null: the first rise's bound
     end_s: null
   detect:
     onset_speed_deg_s: 10.0   # trunk-flexion onset: hip flexion slower than this before it
     upright_knee_deg: 20.0    # the first knee / hip minimum after seat-off must be below
     upright_hip_deg: 20.0
+    seated_hip_min_deg: 45.0  # seated: hip and knee flexed at least this much ...
+    seated_knee_min_deg: 60.0
+    seated_knee_speed_deg_s: 30.0   # ... with the knee slower than this

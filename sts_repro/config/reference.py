@@ -82,6 +82,9 @@ class RiseDetectConfig:
     onset_speed_deg_s: float
     upright_knee_deg: float
     upright_hip_deg: float
+    seated_hip_min_deg: float
+    seated_knee_min_deg: float
+    seated_knee_speed_deg_s: float
 
 
 @dataclass
@@ -90,6 +93,7 @@ class OpenSimConfig:
     side: str
     in_degrees: bool | None
     signs: JointValues
+    rise: str  # auto | all | k (1-based): sts_repro/reference/rises.py
     window: RiseWindowConfig
     detect: RiseDetectConfig
     arms: str  # recorded | along_torso (sts_repro/reference/opensim.py)

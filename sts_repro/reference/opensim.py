@@ -45,8 +45,9 @@ released to the recorded angles along a minimum-jerk blend over
 the torso keeps its recorded angle to the world; ``seated="recorded"`` keeps the
 recorded knee and ankle, whose seated drift lifts the plant's hips off the seat.
 
-The rise window is configurable or detected on the low-passed angles (see
-:func:`detect_rise_window`). Every problem raises
+The rises are detected on the low-passed angles (:mod:`~sts_repro.reference.rises`):
+``rise`` chooses the first (``auto``), the ``k``-th or ``all``; ``window`` overrides
+them with a hand-chosen window, which must start seated. Every problem raises
 :class:`~sts_repro.reference.io.ReferenceDataError` with a one-line message naming the
 file and what is wrong.
 """
@@ -61,10 +62,19 @@ import numpy as np
 
 from sts_repro.joints import JOINTS, SIDE_SUFFIX
 from sts_repro.reference.io import ReferenceDataError
+from sts_repro.reference.mot import MotFile, check_finite, read_mot
 from sts_repro.reference.processing import (
     ProcessedKinematics,
     ProcessingSettings,
-    process_kinematics,
+    lowpass_zero_phase,
+    resample_window,
+    uniform_rate_hz,
+)
+from sts_repro.reference.rises import (
+    Rise,
+    RiseDetection,
+    detect_rises,
+    refuse_unseated_start,
 )
 
 # OpenSim coordinate names of the three joint types, before the side suffix.
@@ -79,113 +89,6 @@ OPENSIM_TRUNK_COORDINATES: tuple[str, str] = ("pelvis_tilt", "lumbar_extension")
 OPENSIM_ARM_COORDINATES: tuple[str, str] = ("arm_flex", "elbow_flex")
 SEATED_RULES: tuple[str, ...] = ("hold", "recorded")
 ARM_SOURCES: tuple[str, ...] = ("recorded", "along_torso")
-
-
-@dataclass(frozen=True)
-class MotFile:
-    """The parsed contents of a ``.mot`` file (values as written, no unit conversion)."""
-
-    path: Path
-    header: dict[str, str]
-    columns: tuple[str, ...]
-    data: np.ndarray  # (rows, columns) float
-    first_data_line: int  # 1-based file line of data row 0, for error messages
-
-    @property
-    def in_degrees(self) -> bool | None:
-        """``inDegrees`` of the header; None when the header does not say."""
-        value = self.header.get("indegrees")
-        if value is None:
-            return None
-        value = value.strip().lower()
-        if value not in ("yes", "no"):
-            raise ReferenceDataError(f"{self.path}: inDegrees={value!r}, expected yes or no")
-        return value == "yes"
-
-    def column(self, name: str) -> np.ndarray:
-        """The values of column ``name``; a missing column is named in the error."""
-        try:
-            idx = self.columns.index(name)
-        except ValueError:
-            raise ReferenceDataError(f"{self.path}: missing column {name!r}") from None
-        return self.data[:, idx]
-
-    def line_of_row(self, row: int) -> int:
-        return self.first_data_line + row
-
-
-def read_mot(path: str | Path) -> MotFile:
-    """Parse an OpenSim ``.mot`` / ``.sto`` file: header, column names, numeric rows.
-
-    Checks the structure only (``endheader``, a column line with ``time``, a numeric
-    value for every column of every row, time strictly increasing); the values of the
-    joint columns are checked by :func:`load_mot_kinematics`.
-    """
-    path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise ReferenceDataError(f"{path}: cannot read ({exc.strerror})") from exc
-    end = next((i for i, line in enumerate(lines) if line.strip().lower() == "endheader"), None)
-    if end is None:
-        raise ReferenceDataError(f"{path}: no 'endheader' line ending the header")
-    header: dict[str, str] = {}
-    for line in lines[:end]:
-        if "=" in line:
-            key, value = line.split("=", 1)
-            header[key.strip().lower()] = value.strip()
-    body = [(i, line) for i, line in enumerate(lines[end + 1 :], start=end + 2) if line.strip()]
-    if not body:
-        raise ReferenceDataError(f"{path}: no column names after 'endheader'")
-    columns = tuple(body[0][1].split())
-    if "time" not in columns:
-        raise ReferenceDataError(f"{path}: missing column 'time'")
-    rows = body[1:]
-    if not rows:
-        raise ReferenceDataError(f"{path}: no data rows after the column names")
-    data = np.empty((len(rows), len(columns)))
-    for r, (lineno, line) in enumerate(rows):
-        fields = line.split()
-        if len(fields) != len(columns):
-            raise ReferenceDataError(
-                f"{path}: line {lineno} has {len(fields)} values, expected {len(columns)}"
-            )
-        try:
-            data[r] = [float(v) for v in fields]
-        except ValueError:
-            bad = next(j for j, v in enumerate(fields) if not _is_float(v))
-            raise ReferenceDataError(
-                f"{path}: line {lineno}, column {columns[bad]!r}: {fields[bad]!r} is not a number"
-            ) from None
-    mot = MotFile(path, header, columns, data, first_data_line=rows[0][0])
-    t = mot.column("time")
-    _check_finite(mot, "time", t)
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        r = int(np.argmax(steps <= 0)) + 1
-        raise ReferenceDataError(
-            f"{path}: time is not strictly increasing at line {mot.line_of_row(r)} "
-            f"({t[r - 1]:g} s then {t[r]:g} s)"
-        )
-    return mot
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _check_finite(mot: MotFile, name: str, values: np.ndarray) -> None:
-    bad = ~np.isfinite(values)
-    if np.any(bad):
-        r = int(np.argmax(bad))
-        raise ReferenceDataError(
-            f"{mot.path}: {values[r]} in column {name!r} at line {mot.line_of_row(r)} "
-            f"(data row {r + 1})"
-        )
 
 
 def load_mot_kinematics(
@@ -269,70 +172,8 @@ def load_mot_kinematics(
 
 def _finite_column(mot: MotFile, name: str) -> np.ndarray:
     values = mot.column(name)
-    _check_finite(mot, name, values)
+    check_finite(mot, name, values)
     return values
-
-
-@dataclass(frozen=True)
-class RiseDetection:
-    """Thresholds of :func:`detect_rise_window` (raw time, degrees)."""
-
-    onset_speed_deg_s: float = 10.0
-    upright_knee_deg: float = 20.0
-    upright_hip_deg: float = 20.0
-
-
-def detect_rise_window(
-    t: np.ndarray, q: np.ndarray, rule: RiseDetection = RiseDetection(), where: str = "data"
-) -> tuple[float, float]:
-    """Find the rise from sitting to standing in low-passed angles.
-
-    Rule (angles in the model's signs, ``h`` hip flexion, ``k`` knee flexion):
-
-    - seat-off ``i_so = argmax h`` (the peak of trunk flexion; the record's largest);
-    - start: the onset of trunk flexion, the last sample before the fastest hip flexion
-      (``argmax dh/dt`` before ``i_so``) with ``dh/dt <= onset_speed_deg_s``, or the
-      first sample when the hip is already flexing at the start of the record;
-    - end: the later of the first local minima of ``k`` and of ``h`` after ``i_so``
-      (the first near-upright posture, before any following descent), each required
-      below ``upright_knee_deg`` / ``upright_hip_deg``; a joint still extending at the
-      end of the record uses the last sample.
-
-    Returns
-    -------
-    (start_s, end_s) in the record's time.
-    """
-    h, k = np.rad2deg(q[:, 0]), np.rad2deg(q[:, 1])
-    hd = np.gradient(h, t)
-    i_so = int(np.argmax(h))
-    i_fast = int(np.argmax(hd[: i_so + 1]))
-    slow = np.nonzero(hd[: i_fast + 1] <= rule.onset_speed_deg_s)[0]
-    i_start = int(slow[-1]) if slow.size else 0
-    ends = []
-    for name, x, limit in (("knee", k, rule.upright_knee_deg), ("hip", h, rule.upright_hip_deg)):
-        i_min = _first_local_min(x, i_so)
-        if x[i_min] > limit:
-            raise ReferenceDataError(
-                f"{where}: no near-upright posture after seat-off at {t[i_so]:g} s "
-                f"({name} reaches {x[i_min]:.1f} deg, upright needs below {limit:g} deg)"
-            )
-        ends.append(i_min)
-    i_end = max(ends)
-    if i_end <= i_start:
-        raise ReferenceDataError(f"{where}: no rise found (start {t[i_start]:g} s, no later end)")
-    return float(t[i_start]), float(t[i_end])
-
-
-def _first_local_min(x: np.ndarray, after: int) -> int:
-    """Index of the first local minimum of ``x`` after ``after`` (the last sample if none)."""
-    d = np.diff(x[after:])
-    rising = np.nonzero(d >= 0)[0]
-    # The first non-negative step after at least one falling step.
-    falling_seen = np.nonzero(d < 0)[0]
-    if falling_seen.size == 0:
-        return after
-    rising = rising[rising > falling_seen[0]]
-    return after + int(rising[0]) if rising.size else len(x) - 1
 
 
 @dataclass(frozen=True)
@@ -349,6 +190,7 @@ class OpenSimSettings:
     arms: str = "recorded"
     seated: str = "hold"
     seated_release_fraction: float = 0.1
+    rise: str = "auto"  # auto | all | a 1-based rise number
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> OpenSimSettings:
@@ -365,18 +207,41 @@ class OpenSimSettings:
             arms=cfg["arms"],
             seated=cfg["seated"],
             seated_release_fraction=float(cfg["seated_release_fraction"]),
+            rise=str(cfg["rise"]),
         )
 
 
-def opensim_kinematics(
-    settings: OpenSimSettings, processing: ProcessingSettings
-) -> tuple[ProcessedKinematics, tuple[float, float]]:
-    """Read, low-pass, window, normalize and resample an OpenSim recording.
+@dataclass(frozen=True)
+class Recording:
+    """A recording read and low-passed at its own rate, and the rises found in it."""
 
-    Returns the resampled kinematics and the rise window used (raw seconds). A window
-    bound left None in the settings is taken from :func:`detect_rise_window`.
-    """
+    t: np.ndarray  # (M,) s
+    q: np.ndarray  # (M, 6) rad, as read (REFERENCE_JOINTS order)
+    q_filtered: np.ndarray  # (M, 6) rad, after the reference's low-pass
+    rises: tuple[Rise, ...]  # empty when none was found and the window is given whole
+    why_no_rise: str = ""  # the detection's message when ``rises`` is empty
+
+
+def read_recording(settings: OpenSimSettings, processing: ProcessingSettings) -> Recording:
+    """Read the file of ``settings``, low-pass it (:mod:`~sts_repro.reference.processing`)
+    and find its rises (:func:`~sts_repro.reference.rises.detect_rises`)."""
     where = str(settings.path)
+    _check_settings(settings)
+    t, q = load_mot_kinematics(
+        settings.path, settings.side, settings.in_degrees, settings.signs, settings.arms
+    )
+    rate = uniform_rate_hz(t, where)
+    q_filtered = lowpass_zero_phase(q, rate, processing.cutoff_hz, processing.filter_order, where)
+    try:
+        rises = tuple(detect_rises(t, q_filtered, settings.detection, where))
+    except ReferenceDataError as error:
+        if settings.start_s is None or settings.end_s is None:
+            raise
+        return Recording(t, q, q_filtered, (), str(error))
+    return Recording(t, q, q_filtered, rises)
+
+
+def _check_settings(settings: OpenSimSettings) -> None:
     if settings.seated not in SEATED_RULES:
         raise ReferenceDataError(
             f"reference.opensim.seated={settings.seated!r}: expected one of "
@@ -387,29 +252,92 @@ def opensim_kinematics(
             "reference.opensim.seated_release_fraction must lie in (0, 1), got "
             f"{settings.seated_release_fraction}"
         )
-    t, q = load_mot_kinematics(
-        settings.path, settings.side, settings.in_degrees, settings.signs, settings.arms
+    rise_number(settings.rise)
+
+
+def rise_number(rise: str | int) -> int | None:
+    """The 1-based rise of ``reference.opensim.rise``: ``auto`` is 1, ``all`` is None."""
+    text = str(rise).strip().lower()
+    if text == "auto":
+        return 1
+    if text == "all":
+        return None
+    if text.isdigit() and int(text) >= 1:
+        return int(text)
+    raise ReferenceDataError(
+        f"reference.opensim.rise={rise!r}: expected auto, all or a rise number from 1"
     )
 
-    def window(t_raw: np.ndarray, q_filt: np.ndarray) -> tuple[float, float]:
-        start, end = settings.start_s, settings.end_s
-        if start is None or end is None:
-            found = detect_rise_window(t_raw, q_filt, settings.detection, where)
-            start = found[0] if start is None else start
-            end = found[1] if end is None else end
-        return start, end
 
-    kin, found = process_kinematics(t, q, processing, window, where)
+def chosen_windows(
+    settings: OpenSimSettings, recording: Recording
+) -> list[tuple[int | None, tuple[float, float]]]:
+    """``(rise number, (start_s, end_s))`` of each reference to build: the window of
+    ``reference.opensim.window`` (number None; a bound left null is the first rise's),
+    else rise ``k`` of ``reference.opensim.rise``, or every rise for ``all``."""
+    where = str(settings.path)
+    rises = recording.rises
+    if settings.start_s is not None or settings.end_s is not None:
+        start = rises[0].start_s if settings.start_s is None else float(settings.start_s)
+        end = rises[0].end_s if settings.end_s is None else float(settings.end_s)
+        refuse_unseated_start(recording.t, recording.q_filtered, start, settings.detection, where)
+        return [(None, (start, end))]
+    number = rise_number(settings.rise)
+    if number is None:
+        return [(r.number, r.window_s) for r in rises]
+    if number > len(rises):
+        raise ReferenceDataError(
+            f"reference.opensim.rise={number}: {where} has {len(rises)} rise(s)"
+        )
+    return [(number, rises[number - 1].window_s)]
+
+
+def window_kinematics(
+    settings: OpenSimSettings,
+    processing: ProcessingSettings,
+    recording: Recording,
+    window_s: tuple[float, float],
+) -> ProcessedKinematics:
+    """The window of ``recording`` normalized and resampled
+    (:func:`~sts_repro.reference.processing.resample_window`), the seated legs held
+    (:func:`hold_seated_legs`) unless ``seated="recorded"``."""
+    kin = resample_window(
+        recording.t,
+        recording.q_filtered,
+        window_s[0],
+        window_s[1],
+        processing.duration_s,
+        processing.rate_hz,
+        str(settings.path),
+    )
     if settings.seated == "hold":
-        kin = hold_seated_legs(kin, settings.seated_release_fraction)
-    return kin, found
+        kin = hold_seated_legs(
+            kin, settings.seated_release_fraction, settings.detection.seated_knee_min_deg
+        )
+    return kin
 
 
-def hold_seated_legs(kin: ProcessedKinematics, release_fraction: float) -> ProcessedKinematics:
+def opensim_kinematics(
+    settings: OpenSimSettings, processing: ProcessingSettings
+) -> tuple[ProcessedKinematics, tuple[float, float]]:
+    """The kinematics of the one reference ``settings`` choose (``rise`` ``auto`` or
+    ``k``, or the ``window``) and its window in raw seconds."""
+    recording = read_recording(settings, processing)
+    chosen = chosen_windows(settings, recording)
+    if len(chosen) != 1:
+        raise ReferenceDataError("reference.opensim.rise=all builds one reference per rise")
+    window = chosen[0][1]
+    return window_kinematics(settings, processing, recording, window), window
+
+
+def hold_seated_legs(
+    kin: ProcessedKinematics, release_fraction: float, seated_knee_min_deg: float = 0.0
+) -> ProcessedKinematics:
     """Knee and ankle held at their first sample while seated, released after seat-off.
 
-    With ``i_so = argmax q_hip`` (the seat-off of :func:`detect_rise_window` and of the
-    phases), ``s(t)`` the minimum-jerk blend ``10 x^3 - 15 x^4 + 6 x^5`` of
+    With ``i_so = argmax q_hip`` (the seat-off of
+    :func:`~sts_repro.reference.rises.detect_rises` and of the phases), ``s(t)`` the
+    minimum-jerk blend ``10 x^3 - 15 x^4 + 6 x^5`` of
     ``x = (t - t_so) / (release_fraction T)`` clipped to [0, 1], and ``r`` the recorded
     knee or ankle, the reference's is
 
@@ -418,8 +346,16 @@ def hold_seated_legs(kin: ProcessedKinematics, release_fraction: float) -> Proce
     (``q_0 = r(0)``): ``q_0`` up to seat-off, the recording from the release's end, with
     continuous velocity and acceleration (``s' = s'' = 0`` at both ends). The trunk
     column changes by ``-(dq_ankle - dq_knee)`` with them, so that the torso keeps its
-    recorded angle to the world (module docstring). Hip and arms are untouched.
+    recorded angle to the world (module docstring). Hip and arms are untouched. A first
+    knee below ``seated_knee_min_deg`` is refused: holding it would keep a standing
+    knee under a flexing hip.
     """
+    knee_deg = float(np.rad2deg(kin.q[0, 1]))
+    if knee_deg < seated_knee_min_deg:
+        raise ReferenceDataError(
+            f"the seated hold would hold a standing knee ({knee_deg:.1f} deg, seated needs "
+            f">= {seated_knee_min_deg:g} deg)"
+        )
     t, q, qd, qdd = kin.t, kin.q.copy(), kin.qd.copy(), kin.qdd.copy()
     i_so = int(np.argmax(q[:, 0]))
     span = release_fraction * (t[-1] - t[0])

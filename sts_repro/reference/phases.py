@@ -87,7 +87,7 @@ def detect_phase_events(
     hip_vel = qd[:, 0]  # only the hip velocity is used
     i_so = int(np.argmax(hip)) if seat_off_index is None else int(seat_off_index)
     if not 0 < i_so < len(hip) - 1:
-        raise ReferenceDataError(f"reference: seat-off at sample {i_so} is not inside the cycle")
+        raise ReferenceDataError(f"seat-off at sample {i_so} is not inside the cycle")
 
     rising = hip_vel[: i_so + 1]
     peak_rate = float(rising.max())
@@ -110,7 +110,7 @@ def _extension_done(x: np.ndarray, i_so: int, name: str) -> np.ndarray:
     after = np.minimum.accumulate(x[i_so:])
     excursion = x[i_so] - after[-1]
     if excursion <= 0:
-        raise ReferenceDataError(f"reference: the {name} does not extend after seat-off")
+        raise ReferenceDataError(f"the {name} does not extend after seat-off")
     return (x[i_so] - after) / excursion
 
 
