@@ -47,6 +47,7 @@ def test_short_evaluation_writes_every_artifact(reference_artifacts):
     metrics = pd.read_csv(out / "metrics.csv")
     assert list(metrics.columns) == [
         "controller",
+        "rise",
         "seed",
         "joint",
         "rmse_deg",

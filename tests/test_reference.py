@@ -183,7 +183,7 @@ def test_synthetic_keeps_com_and_cop_over_the_feet_after_seat_off(
 ):
     # Trunk and hip flexion on the seat bring the COM 2 cm inside the heel at seat-off;
     # from there the ankle keeps it between that and the upright posture's.
-    from sts_repro.stages.reference import static_check
+    from sts_repro.reference.plant_check import static_check
 
     ref, meta = default_reference
     assert meta["synthetic"]["seat_off_hip_needed_deg"] is not None
@@ -202,7 +202,7 @@ def test_the_check_starts_where_the_hips_leave_the_seat_if_before_seat_off(
     # The default cycle holds the knee and ankle on the seat: the hips leave it only
     # after seat-off. Extending the knee from the first sample lifts them at once, and
     # the check (which assumes no seat force) must start there, not at the hip peak.
-    from sts_repro.stages.reference import hips_leave_seat_index, static_check
+    from sts_repro.reference.plant_check import hips_leave_seat_index, static_check
 
     ref, meta = default_reference
     so = meta["seat_off_index"]

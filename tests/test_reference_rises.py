@@ -36,9 +36,25 @@ def rise_deg(s: np.ndarray) -> np.ndarray:
     return np.column_stack([hip, knee, ankle])
 
 
-def five_rises_deg() -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]:
+def lean_then_rise_deg(s: np.ndarray) -> np.ndarray:
+    """A rise the plant's seat contradicts: the hip peaks (the phases' seat-off) at
+    ``s = 0.15`` and then extends, while the knees stay flexed until ``s = 0.5``: the
+    trunk straightens on the seat, and only then do the knees lift the hips off it."""
+    seated = rise_deg(np.zeros(1))[0]
+    peak = seated[0] + 20.0
+    hip = np.where(
+        s < 0.15,
+        seated[0] + 20 * np.sin(np.pi * np.clip(s / 0.3, 0, 1)),
+        peak * (1 - np.clip((s - 0.15) / 0.75, 0, 1)),
+    )
+    up = 0.5 * (1 - np.cos(np.pi * np.clip((s - 0.5) / 0.4, 0, 1)))
+    return np.column_stack([hip, seated[1] * (1 - up), seated[2] * (1 - up)])
+
+
+def five_rises_deg(planted: int | None = None):
     """Time (s), leg angles (deg) and the expected ``(start, end)`` of each rise: seated,
-    rise, standing, then a smooth stand-to-sit back to the seated posture, five times."""
+    rise, standing, then a smooth stand-to-sit back to the seated posture, five times;
+    rise ``planted`` (1-based) is :func:`lean_then_rise_deg` instead."""
     seated = rise_deg(np.zeros(1))[0]
     parts, expected, t0 = [], [], 0.0
 
@@ -52,7 +68,8 @@ def five_rises_deg() -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]
         add(n, np.repeat(seated[None], n, 0))
         n = int(duration * RATE_HZ)
         expected.append((t0, t0 + 0.9 * duration))
-        add(n, rise_deg(np.arange(n) / n))
+        shape = lean_then_rise_deg if planted == k + 1 else rise_deg
+        add(n, shape(np.arange(n) / n))
         n = int(STANDING_S * RATE_HZ)
         add(n, np.zeros((n, 3)))
         if k < len(RISE_DURATIONS_S) - 1:
@@ -63,10 +80,12 @@ def five_rises_deg() -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]
     return np.arange(len(legs)) / RATE_HZ, legs, expected
 
 
-def write_five_rises(path: Path, in_degrees: bool) -> tuple[Path, list[tuple[float, float]]]:
+def write_five_rises(
+    path: Path, in_degrees: bool = True, planted: int | None = None
+) -> tuple[Path, list[tuple[float, float]]]:
     """The five-rise file at ``path``, both sides (the left 1 deg more), the pelvis
     tilting and the lumbar spine flexing with the hip, the arms swinging forward."""
-    t, legs, expected = five_rises_deg()
+    t, legs, expected = five_rises_deg(planted)
     flexion = legs[:, 0] / 100.0  # 0 standing .. 1 at the hip's peak
     by_name = {
         "pelvis_tilt": -20.0 * flexion,

@@ -24,6 +24,10 @@ opensim:
   # plant's hips off the seat: README, the reference).
   seated: hold
   seated_release_fraction: 0.1
+  # The plant's hips must leave its seat within this fraction of the cycle after the
+  # reference's seat-off (the hip peak, where the seat carries nothing); a rise whose
+  # hips stay on the seat longer is refused (skipped under rise=all, with its reason).
+  seat_lag_max_fraction: 0.05
   # Which rise of the file (sts_repro/reference/rises.py): auto (the first complete
   # one), k (the k-th, from 1) or all (one reference each, under rises/rise_<k>/;
   # docs/recordings.md). The stage lists every rise it finds first.

@@ -99,6 +99,7 @@ class OpenSimConfig:
     arms: str  # recorded | along_torso (sts_repro/reference/opensim.py)
     seated: str  # hold | recorded: knee and ankle while seated
     seated_release_fraction: float  # of the cycle, after seat-off
+    seat_lag_max_fraction: float  # of the cycle: hips off the plant's seat after seat-off
 
 
 @dataclass

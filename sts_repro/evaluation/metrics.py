@@ -45,6 +45,7 @@ METRIC_COLUMNS: tuple[str, ...] = (
 )
 METRICS_CSV_COLUMNS: tuple[str, ...] = (
     "controller",
+    "rise",
     "seed",
     "joint",
     *METRIC_COLUMNS,
@@ -52,7 +53,8 @@ METRICS_CSV_COLUMNS: tuple[str, ...] = (
     "diverged_time_s",
     "cop_outside_s",
 )
-"""The columns of ``metrics.csv``: one row per run and joint (hip, knee, ankle, average)."""
+"""The columns of ``metrics.csv``: one row per run and joint (hip, knee, ankle, average);
+``rise`` is the recorded rise the run tracked (empty for a single reference)."""
 ROBUSTNESS_COLUMNS: tuple[str, ...] = (
     "controller",
     "seed",
@@ -130,7 +132,7 @@ def rollout_metrics(rollout: Rollout) -> list[dict]:
     The torque at tick 0 (before the first command) is left out.
     """
     error_deg = np.rad2deg(rollout.error)
-    run = {"controller": rollout.controller, "seed": rollout.seed}
+    run = {"controller": rollout.controller, "rise": None, "seed": rollout.seed}
     rows = []
     for j, joint in enumerate(JOINTS):
         values = tracking_metrics(error_deg[1:, :, j], rollout.torque[1:, :, j])
@@ -203,7 +205,7 @@ def seed_mean_rows(seed_rows: Sequence[Mapping]) -> list[dict]:
     rows = []
     for (controller, joint), group in frame.groupby(["controller", "joint"], sort=False):
         means = seed_statistics(group, METRIC_COLUMNS).set_index("metric")["mean"]
-        row = {"controller": controller, "seed": None, "joint": joint}
+        row = {"controller": controller, "rise": None, "seed": None, "joint": joint}
         row.update({metric: float(means[metric]) for metric in METRIC_COLUMNS})
         row["diverged"] = bool(group["diverged"].any())
         times = group["diverged_time_s"].dropna()

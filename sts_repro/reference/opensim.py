@@ -192,6 +192,11 @@ class OpenSimSettings:
     seated_release_fraction: float = 0.1
     rise: str = "auto"  # auto | all | a 1-based rise number
 
+    @property
+    def every_rise(self) -> bool:
+        """``rise=all`` without a hand-chosen window: one reference per rise."""
+        return self.start_s is None and self.end_s is None and rise_number(self.rise) is None
+
     @classmethod
     def from_config(cls, cfg: Mapping) -> OpenSimSettings:
         """From the ``reference.opensim`` node (:class:`sts_repro.config.OpenSimConfig`)."""

@@ -18,9 +18,10 @@ the trunk leans forward). A rise is found from each run of consecutive seated sa
   ``onset_speed_deg_s``; the run's first sample when the hip flexes throughout (a
   recording that starts while the trunk leans, or a sit-down followed at once by the
   next rise). The start is therefore always seated;
-- end: the later of the first local minima of ``k`` and of ``h`` after ``i_so`` (the
-  first near-upright posture, before the next descent), each required below
-  ``upright_knee_deg`` / ``upright_hip_deg``; a joint still extending where the
+- end: the later of the first local minima of ``k`` and of ``h`` once each has come
+  below ``upright_knee_deg`` / ``upright_hip_deg`` after ``i_so`` (the first
+  near-upright posture, before the next descent; a knee that rests flexed on the seat
+  after the hip's peak has no minimum that counts); a joint still extending where the
   search ends uses its last sample.
 
 A hand-chosen window is checked with :func:`refuse_unseated_start`: a reference that
@@ -151,13 +152,12 @@ def _rise_in(
     i_start = first + int(slow[-1]) if slow.size else first
     ends = []
     for name, x, limit in (("knee", k, rule.upright_knee_deg), ("hip", h, rule.upright_hip_deg)):
-        i_min = _first_local_min(x, i_so)
-        if x[i_min] > limit:
+        upright = np.nonzero(x[i_so:] < limit)[0]
+        if upright.size == 0:
             raise _NoRise(
-                f"the {name}'s first minimum after seat-off at {t[i_so]:g} s is "
-                f"{x[i_min]:.1f} deg, upright needs below {limit:g} deg"
+                f"the {name} does not come below {limit:g} deg after seat-off at {t[i_so]:g} s"
             )
-        ends.append(i_min)
+        ends.append(_first_local_min(x, i_so + int(upright[0])))
     return i_start, i_so, max(ends)
 
 

@@ -36,11 +36,11 @@ from sts_repro.joints import JOINTS
 from sts_repro.report import paper
 
 METRICS_COLUMNS: tuple[str, ...] = tuple(
-    c for c in METRICS_CSV_COLUMNS if c not in ("seed", "diverged_time_s", "cop_outside_s")
+    c for c in METRICS_CSV_COLUMNS if c not in ("rise", "seed", "diverged_time_s", "cop_outside_s")
 )
 """The columns of ``metrics.csv`` the report requires (``seed`` and ``diverged_time_s``
 may be absent: no seeded rows, no times recorded; the report does not read the feet's
-``cop_outside_s``)."""
+``cop_outside_s`` nor the ``rise`` of a recording's rises)."""
 MISSING = "—"
 # Decimals per unit: the paper prints degrees to 3 decimals and torques to 1-3.
 _DIGITS = {"deg": 3, "nm": 3, "pct": 1}

@@ -19,9 +19,16 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf
 
 from sts_repro.reference.io import ReferenceDataError, load_reference
-from sts_repro.reference.opensim import OpenSimSettings, opensim_kinematics
-from sts_repro.reference.phases import PhaseRule, detect_phase_events, label_phases
+from sts_repro.reference.phases import PhaseRule
 from sts_repro.reference.processing import ProcessingSettings, process_kinematics
+from sts_repro.reference.recorded import (
+    chosen_references,
+    labelled_reference,
+    processing_meta,
+    read_rises_manifest,
+    recording_references,
+    rises_manifest_path,
+)
 from sts_repro.reference.synthetic import BalanceModel, SyntheticSettings, synthetic_cycle
 from sts_repro.reference.trajectory import REFERENCE_JOINTS, Reference
 from sts_repro.task import SitToStandPhysics
@@ -39,10 +46,12 @@ SOURCES = ("synthetic", "opensim")
 
 
 def build_reference(cfg: Mapping) -> tuple[Reference, dict[str, Any]]:
-    """The reference of ``cfg.reference`` and what is known about how it was made.
+    """The one reference of ``cfg.reference`` and what is known about how it was made.
 
     The synthetic source balances its cycle on the plant seated at its own start,
-    ``reference.synthetic.seated_deg``.
+    ``reference.synthetic.seated_deg``; an OpenSim recording gives its chosen rise
+    (``reference.opensim.rise`` ``auto`` or ``k``, or the hand-chosen ``window``), built
+    and checked with every other rise of the file (:mod:`sts_repro.reference.recorded`).
 
     Returns the reference and a meta dict with ``source``, ``seat_off_index``, the
     phase start times and source details (the OpenSim file and window, or the synthetic
@@ -52,48 +61,35 @@ def build_reference(cfg: Mapping) -> tuple[Reference, dict[str, Any]]:
     source = str(rcfg["source"])
     if source not in SOURCES:
         raise ReferenceDataError(f"reference.source={source!r}: expected one of {SOURCES}")
+    if source == "opensim":
+        settings, rises = recording_references(cfg)
+        chosen = chosen_references(settings, rises)
+        if len(chosen) != 1:
+            raise ReferenceDataError("reference.opensim.rise=all builds one reference per rise")
+        return chosen[0].reference, chosen[0].meta
     settings = ProcessingSettings.from_config(rcfg)
-    rule = PhaseRule.from_config(rcfg["phases"])
-    meta: dict[str, Any] = {
+    syn = SyntheticSettings.from_config(rcfg["synthetic"])
+    seated = dict(zip(REFERENCE_JOINTS, syn.seated_deg, strict=True))
+    physics = SitToStandPhysics.from_config(cfg["plant"], seated)
+    cycle = synthetic_cycle(syn, BalanceModel(physics))
+    kin, window = process_kinematics(cycle.t, cycle.q, settings, None, "synthetic cycle")
+    seat_off_index = int(round(syn.seat_off * (len(kin.t) - 1)))
+    ref, phases = labelled_reference(kin, PhaseRule.from_config(rcfg["phases"]), seat_off_index)
+    req = cycle.requirement
+    meta = {
         "source": source,
-        "processing": {
-            "cutoff_hz": settings.cutoff_hz,
-            "filter_order": settings.filter_order,
-            "duration_s": settings.duration_s,
-            "rate_hz": settings.rate_hz,
-            "derivatives": "cubic spline through the filtered raw samples",
-        },
-    }
-    seat_off_index = None
-    if source == "synthetic":
-        syn = SyntheticSettings.from_config(rcfg["synthetic"])
-        seated = dict(zip(REFERENCE_JOINTS, syn.seated_deg, strict=True))
-        physics = SitToStandPhysics.from_config(cfg["plant"], seated)
-        cycle = synthetic_cycle(syn, BalanceModel(physics))
-        kin, window = process_kinematics(cycle.t, cycle.q, settings, None, "synthetic cycle")
-        seat_off_index = int(round(syn.seat_off * (len(kin.t) - 1)))
-        req = cycle.requirement
-        meta["synthetic"] = {
+        "processing": processing_meta(settings),
+        "synthetic": {
             "raw_samples": len(cycle.t),
             "seat_off_hip_needed_deg": req.hip_needed_deg,
             "seat_off_trunk_needed_deg": req.trunk_needed_deg,
             "seat_off_com_reach_m": req.reach_x_m,
             "seat_off_com_target_m": req.target_x_m,
             "com_target_behind_heel_m": cycle.com_behind_heel_m,
-        }
-    else:
-        os_settings = OpenSimSettings.from_config(rcfg["opensim"])
-        kin, window = opensim_kinematics(os_settings, settings)
-        meta["opensim"] = {
-            "path": str(os_settings.path),
-            "side": os_settings.side,
-            "signs": list(os_settings.signs),
-        }
-    meta["window_s"] = list(window)
-    events = detect_phase_events(kin.q[:, :3], kin.qd[:, :3], rule, seat_off_index)
-    ref = Reference.from_columns(kin.t, kin.q, kin.qd, kin.qdd, label_phases(events, len(kin.t)))
-    meta["seat_off_index"] = events.seat_off
-    meta["phase_start_s"] = events.times_s(kin.t)
+        },
+        "window_s": list(window),
+        **phases,
+    }
     return ref, meta
 
 
@@ -103,8 +99,26 @@ def load_stage_reference(cfg: DictConfig) -> Reference:
     path = Path(cfg.evaluation.reference_path)
     if not path.exists():
         raise EvaluationError(f"{path}: reference artifact not found (run `make reference`)")
+    return _head(load_reference(path), cfg)
+
+
+def stage_references(cfg: DictConfig) -> tuple[str | None, list[tuple[int | None, Reference]]]:
+    """The references the evaluation runs: the artifact ``cfg.evaluation.reference_path``
+    (rise None), or, when it does not exist and ``make reference`` wrote a recording's
+    every rise (``reference.opensim.rise=all``) beside it, each rise's; each cut to
+    ``cfg.evaluation.duration_s``. Returns the recording's file (None for one reference)
+    and ``[(rise, reference)]``."""
+    path = Path(cfg.evaluation.reference_path)
+    manifest = rises_manifest_path(path.parent)
+    if path.exists() or not manifest.exists():
+        return None, [(None, load_stage_reference(cfg))]
+    source, paths = read_rises_manifest(manifest)
+    return source, [(rise, _head(load_reference(p), cfg)) for rise, p in paths.items()]
+
+
+def _head(reference: Reference, cfg: DictConfig) -> Reference:
     try:
-        return load_reference(path).head(cfg.evaluation.duration_s)
+        return reference.head(cfg.evaluation.duration_s)
     except ValueError as error:
         # Reference.head names its argument duration_s; the stage's key is evaluation.duration_s.
         raise EvaluationError(f"evaluation.{error}") from None

@@ -43,9 +43,10 @@ from sts_repro.reference.trajectory import Reference
 from sts_repro.report import paper
 from sts_repro.report.estimator import estimator_figure, estimator_lines, estimator_table
 from sts_repro.report.figures import evaluation_figures
+from sts_repro.report.rises import write_rises_table8
 from sts_repro.report.tables import fmt, markdown_table, write_table8, write_table9
 from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
-from sts_repro.runs.subject import EvaluationError, load_stage_reference
+from sts_repro.runs.subject import EvaluationError, stage_references
 from sts_repro.task import Disturbance, SitToStandPhysics
 
 logger = logging.getLogger(__name__)
@@ -130,9 +131,14 @@ def run(cfg: DictConfig) -> dict:
     """Evaluate the configured controllers; returns ``{"metrics": DataFrame, ...}``."""
     started = time.perf_counter()
     out_dir = Path(cfg.paths.evaluation_dir)
-    reference = load_stage_reference(cfg)
+    recording, references = stage_references(cfg)
     disturbance = disturbance_from_config(cfg.disturbance)
     controllers = selected_controllers(cfg)
+    if recording is not None:
+        result = run_rises(cfg, controllers, references, disturbance, out_dir, recording)
+        result["wall_time_s"] = time.perf_counter() - started
+        return result
+    reference = references[0][1]
     rows, rollouts, skipped = evaluate_controllers(cfg, controllers, reference, disturbance)
     if not rows:
         raise EvaluationError("no controller could be evaluated: " + "; ".join(skipped.values()))
@@ -160,6 +166,49 @@ def run(cfg: DictConfig) -> dict:
     )
     result["wall_time_s"] = time.perf_counter() - started
     return result
+
+
+def run_rises(
+    cfg: DictConfig,
+    controllers: Mapping[str, DictConfig],
+    references: Sequence[tuple[int, Reference]],
+    disturbance: Disturbance | None,
+    out_dir: Path,
+    recording: str,
+) -> dict:
+    """Every controller on every rise of a recording: ``metrics.csv`` with the ``rise``
+    column, each rise's runs and Table 8 under ``rise_<k>/``, and the recording's Table
+    8 over its rises (:mod:`sts_repro.report.rises`). The proposed controller runs the
+    policies trained on the default reference: a test of how they generalise. The
+    ablation ladder is not run per rise."""
+    rows, rollouts, skipped = [], {}, {}
+    for rise, reference in references:
+        logger.info("rise %d of %s", rise, recording)
+        rise_rows, runs, skipped = evaluate_controllers(cfg, controllers, reference, disturbance)
+        if not rise_rows:
+            why = "; ".join(skipped.values())
+            raise EvaluationError(f"no controller could be evaluated: {why}")
+        for row in rise_rows:
+            row["rise"] = rise
+        for r in runs:
+            r.to_npz(out_dir / f"rise_{rise}" / f"{r.run_name}.npz")
+        frame = pd.DataFrame(rise_rows, columns=list(METRICS_CSV_COLUMNS))
+        write_table8(frame[frame["controller"].isin(paper.CONTROLLERS)], out_dir / f"rise_{rise}")
+        rows.extend(rise_rows)
+        rollouts[rise] = runs
+    metrics = pd.DataFrame(rows, columns=list(METRICS_CSV_COLUMNS)).astype(
+        {"seed": "Int64", "rise": "Int64"}
+    )
+    write_csv(out_dir / "metrics.csv", metrics)
+    tables = write_rises_table8(metrics, out_dir, recording)
+    logger.info("%s", tables[-1].read_text())
+    return {
+        "metrics": metrics,
+        "rollouts": rollouts,
+        "skipped": skipped,
+        "out_dir": out_dir,
+        "tables": tables,
+    }
 
 
 def write_outputs(

@@ -14,15 +14,12 @@ phases (:mod:`sts_repro.reference.phases`) and writes, under ``paths.reference_d
   exoskeleton joints.
 
 All files are rendered in memory first and each is written atomically, so a failing
-run leaves no partial artifact. The stage also checks the reference on the plant it
-will start (seated at the reference's first sample), from seat-off on, or from where the
-plant's hips leave the seat if that comes first, when the seat carries nothing: in the
-static sense (each sample as a posture at rest) how far the whole-body centre of mass
-leaves the feet and the torques holding each posture needs,
-``b(q)`` of :meth:`~sts_repro.task.SitToStandPhysics.closed_loop_dynamics` at zero
-velocity (per side, gravity only), and the trunk's; and, by inverse dynamics of the
-motion itself, where the ground reaction acts: the centre of pressure of the feet
-against their soles (:func:`sts_repro.ground.reference_centre_of_pressure`).
+run leaves no partial artifact. The stage also checks each reference on the plant it
+will start (seated at the reference's first sample): its balance and whether the seat
+lets the hips go (:mod:`sts_repro.reference.plant_check`). An OpenSim recording's
+rises are each built, checked and listed first (``rises.csv``,
+:mod:`sts_repro.reference.recorded`); ``reference.opensim.rise`` chooses which are
+written.
 """
 
 from __future__ import annotations
@@ -30,133 +27,33 @@ from __future__ import annotations
 import io
 import logging
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from sts_repro.artifacts import atomic_write
-from sts_repro.ground import CentreOfPressure, reference_centre_of_pressure
+from sts_repro.artifacts import atomic_write, write_csv, write_json
 from sts_repro.joints import JOINTS
 from sts_repro.logging.blueprints import reference_blueprint
 from sts_repro.logging.recording import recording
 from sts_repro.logging.reference import log_reference
 from sts_repro.reference.io import save_reference
+from sts_repro.reference.plant_check import StaticCheck, static_check
+from sts_repro.reference.recorded import (
+    RISE_LIST_COLUMNS,
+    chosen_references,
+    recording_references,
+    rise_list_lines,
+    rises_manifest_path,
+)
 from sts_repro.reference.trajectory import HUMAN_JOINTS, PHASES, REFERENCE_JOINTS, Reference
 from sts_repro.runs.subject import build_reference
 from sts_repro.task import SitToStandPhysics
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class StaticCheck:
-    """The reference held as postures on the plant, from when the seat carries nothing."""
-
-    com_outside_feet_m: float  # largest distance of the COM outside [heel, toe] (0 inside)
-    com_from_ankle_m: float  # largest |COM x - ankle x|
-    com_x_range_m: tuple[float, float]
-    support_x_m: tuple[float, float]
-    static_torque_nm: np.ndarray  # (3,) max |b| per joint, per side
-    static_torque_time_s: np.ndarray  # (3,) when it occurs
-    torque_limit_nm: np.ndarray  # (3,)
-    trunk_torque_nm: float  # max |b| at the lumbar joint: the trunk servo's gravity support
-    cop: CentreOfPressure  # by inverse dynamics of the motion
-    feet_only_from_s: float  # the check's start: seat-off or the hips' lift-off, if earlier
-    hips_leave_seat_s: float | None  # the seat contacts first above the seat top (None: never)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "cop_outside_s": self.cop.seconds_outside,
-            "cop_outside_max_m": self.cop.max_distance_outside_m,
-            "cop_x_range_m": [float(np.nanmin(self.cop.x)), float(np.nanmax(self.cop.x))],
-            "trunk_static_torque_nm": self.trunk_torque_nm,
-            "feet_only_from_s": self.feet_only_from_s,
-            "hips_leave_seat_s": self.hips_leave_seat_s,
-            "com_outside_feet_m": self.com_outside_feet_m,
-            "com_from_ankle_m": self.com_from_ankle_m,
-            "com_x_range_m": list(self.com_x_range_m),
-            "support_x_m": list(self.support_x_m),
-            "static_torque_nm": dict(zip(JOINTS, self.static_torque_nm.tolist(), strict=True)),
-            "static_torque_time_s": dict(
-                zip(JOINTS, self.static_torque_time_s.tolist(), strict=True)
-            ),
-            "torque_limit_nm": dict(zip(JOINTS, self.torque_limit_nm.tolist(), strict=True)),
-        }
-
-
-# How far above the seat top the thigh contacts must be for the seat to carry nothing, m.
-# MuJoCo's default contact margin is 0, so any gap means no seat force.
-SEAT_CLEARANCE_M = 1e-3
-
-
-def hips_leave_seat_index(
-    physics, ref: Reference, clearance_m: float = SEAT_CLEARANCE_M
-) -> int | None:
-    """First sample at which both thigh contacts are ``clearance_m`` above the seat top.
-
-    The phase rule puts seat-off at the hip's peak flexion. Where the reference's knee and
-    ankle change while the hips are still on the seat (a recording whose segment lengths
-    or foot pitch differ from the plant's), they lift the plant's hips off the seat
-    before that: from then on the feet carry the whole body, and the check must start
-    there. None when the contacts never clear the seat.
-    """
-    model, data = physics.model, physics.named.data
-    top_z = float(data.geom_xpos["seat"][2] + model.geom_size[model.name2id("seat", "geom")][2])
-    radius = np.array(
-        [model.geom_size[model.name2id(f"seat_contact_{s}", "geom")][0] for s in ("l", "r")]
-    )
-    for i in range(len(ref)):
-        physics.set_posture(ref.q[i], ref.trunk_q[i], ref.arm_q[i])
-        bottoms = np.array([data.geom_xpos[f"seat_contact_{s}"][2] for s in ("l", "r")]) - radius
-        if bottoms.min() > top_z + clearance_m:
-            return i
-    return None
-
-
-def static_check(physics, ref: Reference, seat_off_index: int) -> StaticCheck:
-    """Centre of mass, static joint torques and the centre of pressure of every sample
-    from seat-off on, or from where the hips leave the seat if that comes first (see
-    :func:`hips_leave_seat_index`)."""
-    heel, toe = (float(v) for v in physics.support_x_range())
-    lift_off = hips_leave_seat_index(physics, ref)
-    start = seat_off_index if lift_off is None else min(seat_off_index, lift_off)
-    idx = np.arange(start, len(ref))
-    com_x = np.empty(idx.size)
-    ankle_x = np.empty(idx.size)
-    torque = np.empty((idx.size, 3))
-    trunk_torque = np.empty(idx.size)
-    ankle_anchor = physics.named.data.xanchor
-    bias = physics.data.qfrc_bias
-    for n, i in enumerate(idx):
-        physics.set_posture(ref.q[i], ref.trunk_q[i], ref.arm_q[i])  # at rest: b is gravity
-        com_x[n] = physics.center_of_mass()[0]
-        ankle_x[n] = ankle_anchor["ankle_l"][0]
-        torque[n] = physics.closed_loop_dynamics()[1]
-        trunk_torque[n] = bias[physics.trunk_dof_index]
-    outside = np.maximum(0.0, np.maximum(heel - com_x, com_x - toe))
-    peak = np.argmax(np.abs(torque), axis=0)
-    qpos, qvel, qacc = physics.reference_states(ref)
-    after = slice(start, None)
-    cop = reference_centre_of_pressure(
-        physics.model.ptr, ref.t[after], qpos[after], qvel[after], qacc[after]
-    )
-    return StaticCheck(
-        com_outside_feet_m=float(outside.max()),
-        com_from_ankle_m=float(np.max(np.abs(com_x - ankle_x))),
-        com_x_range_m=(float(com_x.min()), float(com_x.max())),
-        support_x_m=(heel, toe),
-        static_torque_nm=np.abs(torque[peak, np.arange(3)]),
-        static_torque_time_s=ref.t[idx[peak]],
-        torque_limit_nm=np.asarray(physics.torque_limits_nm(), dtype=float),
-        trunk_torque_nm=float(np.abs(trunk_torque).max()),
-        cop=cop,
-        feet_only_from_s=float(ref.t[start]),
-        hips_leave_seat_s=None if lift_off is None else float(ref.t[lift_off]),
-    )
 
 
 def reference_csv(ref: Reference) -> bytes:
@@ -284,20 +181,64 @@ def summary_lines(ref: Reference, meta: Mapping[str, Any], check: StaticCheck) -
 
 
 def run(cfg: Mapping) -> dict[str, Any]:
-    """Build, check and write the reference; return paths, meta and the check numbers.
+    """Build, check and write the reference(s); return paths, meta and the check numbers.
+
+    An OpenSim recording's rises are listed first (logged; ``rises.csv``). With
+    ``reference.opensim.rise=all`` every usable rise is written to
+    ``<reference_dir>/rises/rise_<k>/`` with the manifest ``rises/rises.json``, and a
+    ``reference.npz`` of an earlier run is removed, so that the evaluation finds the
+    rises; otherwise the one reference goes to ``<reference_dir>/reference.npz``.
 
     Raises
     ------
     ReferenceDataError
-        For bad input (OpenSim file, settings); nothing is written then.
+        For bad input (OpenSim file, settings, a reference no one or the plant's seat
+        can take); nothing is written then.
     """
-    ref, meta = build_reference(cfg)
-    # The plant the other stages run: seated at the reference's first sample.
-    physics = SitToStandPhysics.from_config(cfg["plant"], ref.seated_posture_deg())
-    check = static_check(physics, ref, int(meta["seat_off_index"]))
-    meta["static_check"] = check.as_dict()
-
     out_dir = Path(str(cfg["paths"]["reference_dir"]))
+    if str(cfg["reference"]["source"]) != "opensim":
+        ref, meta = build_reference(cfg)
+        # The plant the other stages run: seated at the reference's first sample.
+        physics = SitToStandPhysics.from_config(cfg["plant"], ref.seated_posture_deg())
+        check = static_check(physics, ref, int(meta["seat_off_index"]))
+        meta["static_check"] = check.as_dict()
+        return write_reference(cfg, ref, meta, check, out_dir, "reference")
+    settings, rises = recording_references(cfg)
+    rows = [r.row() for r in rises]
+    logger.info("%s", "\n".join(rise_list_lines(rows)))
+    chosen = chosen_references(settings, rises)
+    rises_csv = write_csv(out_dir / "rises.csv", pd.DataFrame(rows, columns=RISE_LIST_COLUMNS))
+    if not settings.every_rise:
+        item = chosen[0]
+        result = write_reference(cfg, item.reference, item.meta, item.check, out_dir, "reference")
+        return {**result, "rises": rows, "rises_csv": str(rises_csv)}
+    written = {}
+    for item in chosen:
+        folder = rises_manifest_path(out_dir).parent / f"rise_{item.number}"
+        name = f"reference_rise_{item.number}"
+        written[item.number] = write_reference(
+            cfg, item.reference, item.meta, item.check, folder, name
+        )
+    manifest = write_json(
+        rises_manifest_path(out_dir),
+        {
+            "file": str(settings.path),
+            "references": {str(k): f"rise_{k}/reference.npz" for k in written},
+            "skipped": {str(r.number): r.problem for r in rises if r.problem is not None},
+        },
+    )
+    for stale in ("reference.npz", "reference.csv", "reference_fig3.png", "reference_fig3.pdf"):
+        (out_dir / stale).unlink(missing_ok=True)
+    first = written[chosen[0].number]
+    return {**first, "rises": rows, "rises_csv": str(rises_csv), "manifest": str(manifest),
+            "references": written}  # fmt: skip
+
+
+def write_reference(
+    cfg: Mapping, ref: Reference, meta: dict, check: StaticCheck, out_dir: Path, name: str
+) -> dict[str, Any]:
+    """``reference.npz``, ``.csv`` and ``reference_fig3.png/pdf`` into ``out_dir`` and
+    (when logging is enabled) ``<rerun_dir>/<name>.rrd``; the summary logged."""
     title = f"Sit-to-stand reference ({meta['source']}): angles and velocities"
     figure = reference_figure(ref, int(meta["seat_off_index"]), title)
     csv_bytes = reference_csv(ref)
@@ -311,7 +252,7 @@ def run(cfg: Mapping) -> dict[str, Any]:
         )
     logging_cfg = cfg["logging"]
     if logging_cfg["enabled"]:
-        paths["rrd"] = Path(str(cfg["paths"]["rerun_dir"])) / "reference.rrd"
+        paths["rrd"] = Path(str(cfg["paths"]["rerun_dir"])) / f"{name}.rrd"
         with recording(
             paths["rrd"],
             blueprint=reference_blueprint(),
