@@ -8,6 +8,7 @@ defaults:
   - paths: default
   - plant: default          # the torque floor (Table 8's "required" row, claim C3)
   - disturbance: default    # its window (start_s, duration_s): the implied stiffness
+  - reference@recording: opensim   # the shared recording's rises at the paper's 10 s
 
 report:
   claims:

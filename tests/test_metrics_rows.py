@@ -90,7 +90,7 @@ def test_seed_mean_rows_are_the_mean_over_seeds_per_controller_and_joint():
     frame = pd.DataFrame(per_seed)
     for row in means:
         assert row["seed"] is None
-        assert set(row) == {"controller", "seed", "joint", *METRIC_COLUMNS, "diverged"} | {
+        assert set(row) == {"controller", "rise", "seed", "joint", *METRIC_COLUMNS, "diverged"} | {
             "diverged_time_s",
             "cop_outside_s",
         }

@@ -245,8 +245,8 @@ def test_synthetic_with_the_recorded_seated_ankle_enters_the_support_after_seat_
     # With the recording's seated ankle (7 deg) trunk and hip flexion on the seat cannot
     # put the COM over the heel within the hip range: the cycle leans as far as it can
     # and the COM enters the support as the ankle and knee let it, and stays.
+    from sts_repro.reference.plant_check import static_check
     from sts_repro.runs.subject import build_reference
-    from sts_repro.stages.reference import static_check
     from sts_repro.task import SitToStandPhysics
 
     cfg = compose_reference(
@@ -303,8 +303,8 @@ def test_on_a_recording_the_hips_stay_on_the_seat_until_seat_off(tmp_path):
     shared recording's knee and ankle); held while seated (the default) the plant's
     hips leave the seat after seat-off; with the drift (``seated=recorded``, the
     control) they leave it long before."""
+    from sts_repro.reference.plant_check import hips_leave_seat_index
     from sts_repro.runs.subject import build_reference
-    from sts_repro.stages.reference import hips_leave_seat_index
     from sts_repro.task import SitToStandPhysics
 
     for path in _opensim_recordings(tmp_path):

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from sts_repro.config.episode import DisturbanceConfig
 from sts_repro.config.outputs import PathsConfig
 from sts_repro.config.plant import PlantConfig
+from sts_repro.config.reference import OpenSimReferenceConfig
 
 
 @dataclass
@@ -29,3 +30,4 @@ class ReportStageConfig:
     paths: PathsConfig
     plant: PlantConfig  # the torque floor: inverse dynamics of the reference on the plant
     disturbance: DisturbanceConfig  # the sweep's window, for the implied stiffness
+    recording: OpenSimReferenceConfig  # the shared recording: the 10 s normalisation finding

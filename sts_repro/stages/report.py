@@ -11,7 +11,9 @@ Reads (paths from the ``paths`` config group):
   ``<training_dir>/seed_<k>/training_curve.csv`` (Fig. 14), every ``timing.json``
   under ``artifacts_dir`` (config, packages, wall time of each stage) and
   ``<artifacts_dir>/.stamps/<stage>.json`` (the whole-stage wall time measured by
-  ``make reproduce``). A missing optional artifact is stated in its section.
+  ``make reproduce``), and the recording of the ``recording`` config node (the shared
+  OpenSim recording: the 10 s normalisation finding, :mod:`sts_repro.report.recording`).
+  A missing optional artifact is stated in its section.
 
 Writes ``<report_dir>/REPORT.md`` last (atomically), after its tables
 (``table8.md``, ``table8.tex``, ``td3_improvement.{csv,md}``, ``table10.md``) and
@@ -36,6 +38,7 @@ from sts_repro.artifacts import write_text
 from sts_repro.provenance import package_versions, read_stamps
 from sts_repro.reference.io import ReferenceDataError, load_reference, load_reference_meta
 from sts_repro.report import claims, figures, paper, ranking, stiffness, tables
+from sts_repro.report.recording import normalisation_section
 from sts_repro.report.tables import ReportInputError
 from sts_repro.report.torque_floor import torque_floor
 from sts_repro.report.uncertainty import prepare_results, uncertainty_section
@@ -470,6 +473,7 @@ def run(cfg: DictConfig) -> dict:
         duration_s = float(load_reference(inputs.reference_path).t[-1])
     sections.append(_units_section(inputs.robustness, cfg, duration_s))
     sections.append(_ablation_section(inputs.evaluation_dir, report_dir))
+    sections.append(normalisation_section(cfg.recording, cfg.plant))
     sections.append(uncertainty_section(artifacts_dir / "uncertainty", report_dir))
     ranking_text, ranking_files = _ranking_section(
         inputs.metrics,
