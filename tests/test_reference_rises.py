@@ -1,6 +1,7 @@
 """Every rise of a five-times-sit-to-stand file, each from a seated start, and the
 refusal of a window that starts standing."""
 
+import runpy
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,8 @@ from sts_repro.reference.opensim import (
 )
 from sts_repro.reference.processing import ProcessingSettings
 from sts_repro.reference.rises import RiseDetection, seated_samples
+
+from .conftest import SHARED_DATA
 
 RATE_HZ = 100.0
 RISE_DURATIONS_S = (0.6, 0.9, 1.2, 0.75, 1.05)  # five rises, each a different length
@@ -167,3 +170,25 @@ def test_a_window_that_starts_standing_is_refused_naming_its_angles(tmp_path):
     seated = OpenSimSettings(path=path, start_s=expected[1][0] - 0.1, end_s=expected[1][1])
     kin, _ = opensim_kinematics(seated, ProcessingSettings(duration_s=2.0, rate_hz=100.0))
     assert np.rad2deg(kin.q[0, 1]) > RiseDetection().seated_knee_min_deg
+
+
+SHARED_MOT = SHARED_DATA / "STS1_first_rise.mot"
+
+
+@pytest.mark.skipif(not SHARED_MOT.is_file(), reason=f"recording absent: {SHARED_MOT}")
+def test_the_recorded_rise_five_times_gives_five_rises_each_seated(tmp_path):
+    """examples/five_times_sit_to_stand.py: the shared recording's rise five times, each
+    sit-down its rise backwards, so it lands leaning forward (the hip's peak while the
+    knee rests flexed): no rise may start there."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "five_times_sit_to_stand.py"
+    script = runpy.run_path(str(example))
+    path = tmp_path / "five.mot"
+    script["main"](str(SHARED_MOT), str(path))
+    recording = read_recording(OpenSimSettings(path=path), ProcessingSettings())
+    assert len(recording.rises) == 5
+    first = read_recording(OpenSimSettings(path=SHARED_MOT), ProcessingSettings()).rises[0]
+    for rise, duration in zip(recording.rises, script["RISE_DURATIONS_S"], strict=True):
+        # Each starts at the recording's seated posture, not at the landing's lean.
+        for joint in ("hip", "knee", "ankle"):
+            assert rise.seated_deg[joint] == pytest.approx(first.seated_deg[joint], abs=1.0)
+        assert rise.duration_s == pytest.approx(duration, abs=0.1)

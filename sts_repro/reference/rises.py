@@ -10,14 +10,15 @@ between each two. On the low-passed angles (model signs, degrees; ``h`` hip flex
 the trunk leans forward). A rise is found from each run of consecutive seated samples
 (:func:`detect_rises`):
 
-- seat-off ``i_so``: the peak of ``h`` from the run's first sample up to where the knee
-  first comes below ``upright_knee_deg`` before the next seated run (no such sample:
-  the person does not stand up, no rise);
-- start: the onset of trunk flexion, the last sample of the seated run (up to the
-  fastest hip flexion before ``i_so``) whose hip flexes no faster than
-  ``onset_speed_deg_s``; the run's first sample when the hip flexes throughout (a
-  recording that starts while the trunk leans, or a sit-down followed at once by the
-  next rise). The start is therefore always seated;
+- seat-off ``i_so``: the peak of ``h`` from the run's most upright trunk (its lowest
+  ``h``: a sit-down lands leaning forward, and that lean is not this rise's) up to
+  where the knee first comes below ``upright_knee_deg`` before the next seated run (no
+  such sample: the person does not stand up, no rise);
+- start: the onset of trunk flexion, the last sample of the seated run from its most
+  upright trunk up to the fastest hip flexion before ``i_so`` whose hip flexes no
+  faster than ``onset_speed_deg_s``; the most upright sample itself when the hip
+  flexes throughout (a recording that starts while the trunk leans, or a sit-down
+  followed at once by the next rise). The start is therefore always seated;
 - end: the later of the first local minima of ``k`` and of ``h`` once each has come
   below ``upright_knee_deg`` / ``upright_hip_deg`` after ``i_so`` (the first
   near-upright posture, before the next descent; a knee that rests flexed on the seat
@@ -145,11 +146,14 @@ def _rise_in(
     standing = np.nonzero(k[last:] < rule.upright_knee_deg)[0]
     if standing.size == 0:
         raise _NoRise(f"the knee does not come below {rule.upright_knee_deg:g} deg")
-    i_so = first + int(np.argmax(h[first : last + standing[0] + 1]))
+    # A sit-down lands leaning forward: the lean of this rise starts from the run's most
+    # upright trunk, its lowest hip flexion.
+    i_low = first + int(np.argmin(h[first : last + 1]))
+    i_so = i_low + int(np.argmax(h[i_low : last + standing[0] + 1]))
     hd = np.gradient(h, t[:stop])
-    i_fast = first + int(np.argmax(hd[first : i_so + 1]))
-    slow = np.nonzero(hd[first : min(i_fast, last) + 1] <= rule.onset_speed_deg_s)[0]
-    i_start = first + int(slow[-1]) if slow.size else first
+    i_fast = i_low + int(np.argmax(hd[i_low : i_so + 1]))
+    slow = np.nonzero(hd[i_low : min(i_fast, last) + 1] <= rule.onset_speed_deg_s)[0]
+    i_start = i_low + int(slow[-1]) if slow.size else i_low
     ends = []
     for name, x, limit in (("knee", k, rule.upright_knee_deg), ("hip", h, rule.upright_hip_deg)):
         upright = np.nonzero(x[i_so:] < limit)[0]
