@@ -49,7 +49,7 @@ def run(cfg: DictConfig) -> dict:
             f"sweep.controller={key!r}: expected one of {', '.join(cfg.controllers)}"
         )
     if cfg.disturbance.joint is None:
-        raise EvaluationError("sweep: disturbance.joint must be one of hip, knee, ankle")
+        raise EvaluationError("disturbance.joint must be one of hip, knee, ankle")
     disturbance = disturbance_from_config(cfg.disturbance)
     controller_cfg = cfg.controllers[str(key)]
     name = str(controller_cfg.name)

@@ -114,7 +114,7 @@ def run(cfg: DictConfig) -> dict:
     study.optimize(objective, n_trials=trials)
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if not complete:
-        raise TuneConfigError(f"tune: every one of the {trials} trials ended unsafe")
+        raise TuneConfigError(f"every one of the {trials} trials ended unsafe")
     best = study.best_trial
     table = pd.DataFrame(
         [
