@@ -193,7 +193,8 @@ def refuse_unseated_start(
     if seated_samples(t, q, rule)[i]:
         return
     deg = np.rad2deg(q[i, : len(SEATED_ANGLES)])
-    knee_speed = float(np.gradient(np.rad2deg(q[:, 1]), t)[i])
+    # Rounded first, so that a knee at rest prints 0, not -0.
+    knee_speed = float(np.round(np.gradient(np.rad2deg(q[:, 1]), t)[i])) + 0.0
     angles = ", ".join(f"{j} {v:.1f}" for j, v in zip(SEATED_ANGLES, deg, strict=True))
     raise ReferenceDataError(
         f"{where}: the window starts at {t[i]:g} s, not seated ({angles} deg, knee speed "
