@@ -10,15 +10,17 @@ between each two. On the low-passed angles (model signs, degrees; ``h`` hip flex
 the trunk leans forward). A rise is found from each run of consecutive seated samples
 (:func:`detect_rises`):
 
-- seat-off ``i_so``: the peak of ``h`` from the run's most upright trunk (its lowest
-  ``h``: a sit-down lands leaning forward, and that lean is not this rise's) up to
-  where the knee first comes below ``upright_knee_deg`` before the next seated run (no
-  such sample: the person does not stand up, no rise);
+- seat-off ``i_so``: the last peak of ``h`` (prominence
+  :data:`SEAT_OFF_PROMINENCE_DEG`; the largest ``h`` when there is none) from the run's
+  first sample up to where the knee first comes below ``upright_knee_deg`` before the
+  next seated run (no such sample: the person does not stand up, no rise). The last,
+  because a sit-down lands leaning forward, and that lean is not this rise's;
 - start: the onset of trunk flexion, the last sample of the seated run from its most
-  upright trunk up to the fastest hip flexion before ``i_so`` whose hip flexes no
-  faster than ``onset_speed_deg_s``; the most upright sample itself when the hip
-  flexes throughout (a recording that starts while the trunk leans, or a sit-down
-  followed at once by the next rise). The start is therefore always seated;
+  upright trunk before ``i_so`` (its lowest ``h``) up to the fastest hip flexion
+  before ``i_so`` whose hip flexes no faster than ``onset_speed_deg_s``; the most
+  upright sample itself when the hip flexes throughout (a recording that starts while
+  the trunk leans, or a sit-down followed at once by the next rise). The start is
+  therefore always seated;
 - end: the later of the first local minima of ``k`` and of ``h`` once each has come
   below ``upright_knee_deg`` / ``upright_hip_deg`` after ``i_so`` (the first
   near-upright posture, before the next descent; a knee that rests flexed on the seat
@@ -34,11 +36,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import signal
 
 from sts_repro.reference.io import ReferenceDataError
 
 SEATED_ANGLES: tuple[str, ...] = ("hip", "knee", "ankle", "trunk")
 """The columns of a rise's seated posture (the first four of the source's kinematics)."""
+SEAT_OFF_PROMINENCE_DEG = 5.0
+"""How far a hip peak must rise above the hip on either side to be a rise's seat-off
+(``scipy.signal.find_peaks``'s prominence): the low-passed angles ripple far less."""
 
 
 @dataclass(frozen=True)
@@ -146,10 +152,12 @@ def _rise_in(
     standing = np.nonzero(k[last:] < rule.upright_knee_deg)[0]
     if standing.size == 0:
         raise _NoRise(f"the knee does not come below {rule.upright_knee_deg:g} deg")
-    # A sit-down lands leaning forward: the lean of this rise starts from the run's most
-    # upright trunk, its lowest hip flexion.
-    i_low = first + int(np.argmin(h[first : last + 1]))
-    i_so = i_low + int(np.argmax(h[i_low : last + standing[0] + 1]))
+    i_up = last + int(standing[0])
+    # A sit-down lands leaning forward: this rise's lean is the last hip peak before the
+    # knee is straight, and it starts from the most upright trunk before that peak.
+    peaks, _ = signal.find_peaks(h[first : i_up + 1], prominence=SEAT_OFF_PROMINENCE_DEG)
+    i_so = first + int(peaks[-1] if peaks.size else np.argmax(h[first : i_up + 1]))
+    i_low = first + int(np.argmin(h[first : i_so + 1]))
     hd = np.gradient(h, t[:stop])
     i_fast = i_low + int(np.argmax(hd[i_low : i_so + 1]))
     slow = np.nonzero(hd[i_low : min(i_fast, last) + 1] <= rule.onset_speed_deg_s)[0]
