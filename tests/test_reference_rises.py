@@ -192,3 +192,21 @@ def test_the_recorded_rise_five_times_gives_five_rises_each_seated(tmp_path):
         for joint in ("hip", "knee", "ankle"):
             assert rise.seated_deg[joint] == pytest.approx(first.seated_deg[joint], abs=1.0)
         assert rise.duration_s == pytest.approx(duration, abs=0.1)
+
+
+def test_the_seated_hold_never_holds_a_standing_knee():
+    """Holding knee and ankle at a first sample taken standing would keep a straight knee
+    under a flexing hip: refused, naming the knee; a seated first sample is held."""
+    from sts_repro.reference.opensim import hold_seated_legs
+    from sts_repro.reference.processing import ProcessedKinematics
+
+    t = np.linspace(0.0, 1.0, 101)
+    standing = np.deg2rad(np.column_stack([90 * np.sin(np.pi * t), 5.1 + 0 * t, 0 * t, 0 * t]))
+    zeros = np.zeros_like(standing)
+    kin = ProcessedKinematics(t, standing, zeros, zeros)
+    with pytest.raises(ReferenceDataError, match=r"would hold a standing knee \(5.1 deg"):
+        hold_seated_legs(kin, 0.1, RiseDetection().seated_knee_min_deg)
+    seated = standing.copy()
+    seated[:, 1] = np.deg2rad(90.0)
+    held = hold_seated_legs(ProcessedKinematics(t, seated, zeros, zeros), 0.1, 60.0)
+    assert np.rad2deg(held.q[0, 1]) == pytest.approx(90.0)
