@@ -193,7 +193,7 @@ def run_rises(
         for r in runs:
             r.to_npz(out_dir / f"rise_{rise}" / f"{r.run_name}.npz")
         frame = pd.DataFrame(rise_rows, columns=list(METRICS_CSV_COLUMNS))
-        write_table8(frame[frame["controller"].isin(paper.CONTROLLERS)], out_dir / f"rise_{rise}")
+        write_table8(frame, out_dir / f"rise_{rise}")
         rows.extend(rise_rows)
         rollouts[rise] = runs
     metrics = pd.DataFrame(rows, columns=list(METRICS_CSV_COLUMNS)).astype(
