@@ -82,6 +82,9 @@ class RiseDetectConfig:
     onset_speed_deg_s: float
     upright_knee_deg: float
     upright_hip_deg: float
+    seated_hip_min_deg: float
+    seated_knee_min_deg: float
+    seated_knee_speed_deg_s: float
 
 
 @dataclass
@@ -90,11 +93,13 @@ class OpenSimConfig:
     side: str
     in_degrees: bool | None
     signs: JointValues
+    rise: str  # auto | all | k (1-based): sts_repro/reference/rises.py
     window: RiseWindowConfig
     detect: RiseDetectConfig
     arms: str  # recorded | along_torso (sts_repro/reference/opensim.py)
     seated: str  # hold | recorded: knee and ankle while seated
     seated_release_fraction: float  # of the cycle, after seat-off
+    seat_lag_max_fraction: float  # of the cycle: hips off the plant's seat after seat-off
 
 
 @dataclass
