@@ -1,5 +1,6 @@
 # sts_repro: every stage is `python -m pipelines.<stage>` with Hydra overrides in ARGS.
 #   make reproduce                      # reference -> train -> tune -> evaluate -> sweep -> uncertainty -> report
+#   make smoke                          # every stage at a tiny budget into artifacts/smoke/ (a few minutes)
 #   make evaluate ARGS="controller=pid controller.kp.hip=250"
 PYTHON_BOOT ?= python3.11
 VENV := .venv
@@ -7,10 +8,12 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 ARGS ?=
 RRD ?= artifacts/rerun/evaluate.rrd
+WEB ?= 0
+WEB_PORT ?= 9090
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: reproduce reference train train-population tune evaluate sweep uncertainty report bench units view test mutation lint clean
+.PHONY: reproduce smoke reference train train-population tune evaluate sweep uncertainty report bench units view test mutation lint clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON_BOOT) >/dev/null 2>&1 || { echo "error: $(PYTHON_BOOT) not found (set PYTHON_BOOT=...)"; exit 1; }
@@ -51,8 +54,18 @@ bench: $(STAMP)
 reproduce: $(STAMP)
 	$(PY) -m pipelines.reproduce $(ARGS)
 
+smoke: $(STAMP)
+	$(PY) -m pipelines.smoke $(ARGS)
+
+# WEB=1: rerun's web viewer over HTTP for a headless server (over SSH forward both ports:
+# ssh -L 9090:localhost:9090 -L 9876:localhost:9876 <host>, then open the URL locally).
 view: $(STAMP)
+ifeq ($(WEB),1)
+	@echo "rerun web viewer on $(RRD): open http://localhost:$(WEB_PORT)/?url=rerun%2Bhttp://localhost:9876/proxy (Ctrl-C stops it)"
+	$(VENV)/bin/rerun --serve-web --web-viewer-port $(WEB_PORT) $(RRD)
+else
 	$(VENV)/bin/rerun $(RRD)
+endif
 
 # Random order (pytest-randomly prints its seed in the header; replay an order with
 # ARGS="--randomly-seed=<seed>") on two workers (pytest-xdist).

@@ -11,6 +11,7 @@ defaults:
   - reference@recording: opensim   # the shared recording's rises at the paper's 10 s
 
 report:
+  smoke: false             # true (`make smoke`): REPORT.md opens by saying it is a smoke run
   claims:
     improvement_pp: 15.0   # a percentage matches the paper's within this many points
     value_factor: 1.5      # an absolute value matches when ours/paper is in [1/f, f]

@@ -14,7 +14,7 @@ defaults:
   - evaluation: default
   - disturbance: default
   - logging: default
-  - controller_model: nominal   # the uncertainty models (README, "Uncertainty models"),
+  - controller_model: nominal   # the uncertainty models (docs/uncertainty.md),
   - friction: none              # each at its neutral level
   - sensing: ideal
   - actuation: ideal
@@ -24,6 +24,10 @@ defaults:
 
 sweep:
   controller: null          # the cell's controller, a key of `controllers` (the grid sweeps it)
+  # The grid's disturbances, as Hydra's sweeper reads them (comma-separated); a smaller grid:
+  # `make sweep ARGS="sweep.magnitudes_nm='0,12'"` (or, one run, `disturbance.magnitude_nm=0,12`).
+  joints: hip,knee,ankle
+  magnitudes_nm: 0,3,6,9,12
 
 hydra:
   job:
@@ -34,8 +38,8 @@ hydra:
   sweeper:
     params:
       sweep.controller: pid,lqr,smc,mfac,proposed
-      disturbance.joint: hip,knee,ankle
-      disturbance.magnitude_nm: 0,3,6,9,12
+      disturbance.joint: ${sweep.joints}
+      disturbance.magnitude_nm: ${sweep.magnitudes_nm}
   callbacks:
     aggregate:
       _target_: pipelines.sweep.AggregateSweep

@@ -16,7 +16,7 @@ defaults:
   - controller: rbf_mfac          # the low-level controller inside the env (Table 5 nominal gains)
   - controller@controllers.proposed: proposed   # read for its scheduler.seeds only
   - logging: default
-  - controller_model: nominal   # the uncertainty models (README, "Uncertainty models"),
+  - controller_model: nominal   # the uncertainty models (docs/uncertainty.md),
   - friction: none              # each at its neutral level
   - sensing: ideal
   - actuation: ideal
@@ -43,6 +43,7 @@ train:
   average_window: 5           # average_reward window (MATLAB ScoreAveragingWindowLength default)
   torch_threads: 2            # both cores of this machine for the one process
   log_every_episodes: 10      # one log line per this many episodes of all seeds together (and after the last)
+  recording_name: train       # <paths.rerun_dir>/train_seed_<k>.rrd per seed (logging.enabled)
 
 env:
   control_timestep_s: ${episode.control_timestep_s}   # Table 7 sample time: 20 physics ticks at 1 kHz

@@ -17,6 +17,7 @@ train:
   randomize: population
   seeds: ${controllers.proposed_population.scheduler.seeds}
   out_dir: ${paths.artifacts_dir}/training_population
+  recording_name: train_population   # <paths.rerun_dir>/train_population_seed_<k>.rrd
   population:
     seed: 2027    # the training draw; the study tests on seed 2026
 

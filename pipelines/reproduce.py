@@ -13,6 +13,7 @@ every stage with a plant.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import subprocess
@@ -110,10 +111,15 @@ def _has_path(base, override: str) -> bool:
     return found is not missing
 
 
+@functools.cache
+def _base_config(config_name: str):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name=config_name)
+
+
 def overrides_for(config_name: str, overrides: list[str]) -> list[str]:
     """The overrides whose key the stage's config has (or a group it selects)."""
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        base = compose(config_name=config_name)
+    base = _base_config(config_name)
     keys = set(base.keys()) | {"controller", "hydra"}
     if config_name not in ("evaluate", "sweep"):
         keys.discard("controller")

@@ -160,9 +160,11 @@ def training_curve(seed):
     return pd.DataFrame(rows)
 
 
-def compose_report(artifacts_dir):
+def compose_report(artifacts_dir, *overrides):
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="report", overrides=[f"paths.artifacts_dir={artifacts_dir}"])
+        return compose(
+            config_name="report", overrides=[f"paths.artifacts_dir={artifacts_dir}", *overrides]
+        )
 
 
 def write_fixture_artifacts(root):
@@ -399,6 +401,7 @@ def test_report_builds_from_fixture_artifacts(tmp_path):
     assert "x: 1" in report  # the recorded config of the evaluate stage
     assert "hydra-core" in report and "torchrl" in report
     assert "Missing optional artifacts" not in report
+    assert "Smoke run" not in report
     assert "Required (inverse dynamics)" in report and "physics requires hip RMS" in report
     assert "The unit reading" in report and "Nm/rad" in report
     links = [
@@ -409,6 +412,14 @@ def test_report_builds_from_fixture_artifacts(tmp_path):
         assert (artifacts / "report" / link).stat().st_size > 0
     assert (artifacts / "evaluation" / "td3_improvement.csv").exists()
     assert (artifacts / "report" / "table8.tex").exists()
+
+
+def test_smoke_report_says_so_in_its_first_lines(tmp_path):
+    artifacts = tmp_path / "artifacts"
+    write_csv(artifacts / "evaluation" / "metrics.csv", paper_like_metrics())
+    run(compose_report(artifacts, "report.smoke=true"))
+    first_lines = (artifacts / "report" / "REPORT.md").read_text().splitlines()[:4]
+    assert any(line.startswith("**Smoke run** (`make smoke`)") for line in first_lines)
 
 
 def test_report_states_missing_optional_artifacts(tmp_path):

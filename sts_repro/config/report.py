@@ -20,6 +20,7 @@ class ClaimsConfig:
 @dataclass
 class ReportConfig:
     claims: ClaimsConfig
+    smoke: bool = False  # `make smoke`: REPORT.md says first that its numbers are a smoke run's
 
 
 @dataclass

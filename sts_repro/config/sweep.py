@@ -20,6 +20,8 @@ from sts_repro.config.uncertainty_models import (
 @dataclass
 class SweepConfig:
     controller: str | None  # a key of `controllers`; the grid sweeps it
+    joints: str  # the grid's disturbed joints, comma-separated (hydra.sweeper.params)
+    magnitudes_nm: str  # the grid's magnitudes, comma-separated
 
 
 @dataclass

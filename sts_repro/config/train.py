@@ -37,6 +37,9 @@ class TrainConfig:
     average_window: int
     torch_threads: int
     log_every_episodes: int  # one log line per this many episodes of all seeds
+    # each seed's recording: <paths.rerun_dir>/<recording_name>_seed_<k>.rrd, one name per
+    # stage so that train_population does not overwrite the paper's training's
+    recording_name: str = "train"
     # none | population: each episode on a subject drawn from `population` (domain
     # randomisation; sts_repro/rl/randomize.py)
     randomize: str = "none"

@@ -82,6 +82,12 @@ def read_timings(artifacts_dir: Path, exclude: Path | None = None) -> list[dict]
     return sorted(records, key=order)
 
 
+SMOKE_NOTICE = (
+    "**Smoke run** (`make smoke`): every stage ran end to end at a tiny budget (short "
+    "rollouts, two episodes, one seed, few levels). Its numbers show that the pipeline "
+    "runs; they reproduce nothing.\n\n"
+)
+
 # ---------------------------------------------------------------------------- sections
 
 
@@ -432,7 +438,8 @@ def _header(missing: list[str], verdicts, tol: claims.Tolerance) -> str:
     """The report's title, what it went without and the headline claims' verdicts."""
     return (
         "# Reproduction report\n\n"
-        "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
+        + (SMOKE_NOTICE if cfg.report.smoke else "")
+        +         "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
         "Sit-to-Stand Transitions*, reproduced on a MuJoCo / dm-control plant. Every number "
         'in an "ours" column is computed from the artifacts; the paper\'s published values '
         'appear only in the columns labelled "paper".\n\n'

@@ -5,7 +5,8 @@ Writes ``<train.out_dir>/checkpoint.pt`` (every seed's state, during the run) an
 seed under ``<train.out_dir>/seed_<k>/`` (``artifacts/training/seed_<k>/``):
 ``policy.pt`` (actor state dict) and ``policy.json``, ``training_curve.csv``,
 ``fig14_training.{png,pdf}``, ``training_summary.json``, and, with ``logging.enabled``,
-``<paths.rerun_dir>/train_seed_<k>.rrd``; and ``<train.out_dir>/reward_shares.csv``:
+``<paths.rerun_dir>/<train.recording_name>_seed_<k>.rrd``; and
+``<train.out_dir>/reward_shares.csv``:
 each reward term's share of every agent's cost over one episode at the nominal gains
 (policy ``nominal``, every action 0) and under each seed's trained policy
 (:func:`~sts_repro.rl.env.episode_reward_shares`).
@@ -203,8 +204,7 @@ def _write_seed(
     summary = training_summary(trained, settings)
     write_json(out_dir / "training_summary.json", summary)
     if cfg["logging"]["enabled"]:
-        path = Path(str(cfg["paths"]["rerun_dir"])) / f"train_seed_{trained.seed}.rrd"
-        outputs["recording"] = write_recording(path, progress)
+        outputs["recording"] = write_recording(recording_path(cfg, trained.seed), progress)
     timing = progress.timing_s
     logger.info(
         "[train seed %d] %d agent steps, %d updates in %.1f s beside seeds %s "
@@ -220,6 +220,12 @@ def _write_seed(
         100 * (summary["cpu_utilisation"] or 0.0),
     )
     return {"curve": curve, "summary": summary, "out_dir": out_dir, "outputs": outputs}
+
+
+def recording_path(cfg: Mapping[str, Any], seed: int) -> Path:
+    """Seed ``seed``'s recording: ``<paths.rerun_dir>/<train.recording_name>_seed_<k>.rrd``."""
+    name = str(cfg["train"]["recording_name"])
+    return Path(str(cfg["paths"]["rerun_dir"])) / f"{name}_seed_{seed}.rrd"
 
 
 def write_recording(path: Path, progress: TrainingProgress) -> Path:
