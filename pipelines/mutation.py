@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 from fnmatch import fnmatch
 from pathlib import Path
 
+from tqdm import tqdm
+
 from sts_repro.artifacts import write_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -246,7 +248,7 @@ def run_target(target: Target) -> float:
             f"error: mutation: mutmut failed on target {target.name} (exit {code}); "
             f"see {(work / 'mutmut.log').relative_to(ROOT)}"
         )
-    print(f"[mutation] {target.name}: {wall_s:.0f} s", flush=True)
+    tqdm.write(f"[mutation] {target.name}: {wall_s:.0f} s")
     return wall_s
 
 
@@ -370,7 +372,8 @@ def main(argv: list[str]) -> int:
     walls = json.loads(walls_path.read_text()) if walls_path.exists() else {}
     if not args.summary_only:
         started = time.perf_counter()
-        for target in targets:
+        # A bar over the targets (disable=None: none when stdout is not a terminal).
+        for target in tqdm(targets, desc="mutation", unit="target", disable=None):
             walls[target.name] = run_target(target)
             write_text(walls_path, json.dumps(walls, indent=2) + "\n")
         print(f"[mutation] wall time {time.perf_counter() - started:.0f} s", flush=True)

@@ -43,6 +43,7 @@ import rerun.blueprint as rrb
 from hydra import compose
 from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
 
 from sts_repro.artifacts import write_csv, write_json
 from sts_repro.evaluation.metrics import torque_step_nm, tracking_metrics
@@ -429,10 +430,11 @@ def run(cfg: DictConfig, base_overrides: Sequence[str] = ()) -> dict[str, Any]:
     configs = CellConfigs(base_overrides)
     references: dict[str, Reference] = {}
     counts = {"run": 0, "skipped": 0, "no_policy": 0, "rollout_s": 0.0, "diverged": 0}
-    for level in levels[axis]:
-        for subject in axis_subjects(ucfg, axis, level):
-            with configs.cell_config(level, subject, controllers[name]) as cfg_cell:
-                run_cells(cfg_cell, level, name, subject, references, counts)
+    plants = [(level, s) for level in levels[axis] for s in axis_subjects(ucfg, axis, level)]
+    # One bar per job (a process of the launcher); disable=None: none off a terminal.
+    for level, subject in tqdm(plants, desc=f"{axis} / {name}", unit="plant", disable=None):
+        with configs.cell_config(level, subject, controllers[name]) as cfg_cell:
+            run_cells(cfg_cell, level, name, subject, references, counts)
     logger.info(
         "%s / %s: %d cells run (%.1f s of rollouts, %d diverged), %d already done",
         axis,

@@ -5,3 +5,7 @@ defaults:
   - joblib
 
 n_jobs: 2
+# Progress over the multirun's jobs: with every job dispatched at once joblib knows their
+# number and prints "Done k out of n | elapsed: ... remaining: ..." about ten times a run.
+pre_dispatch: all
+verbose: 10
