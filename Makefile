@@ -10,6 +10,7 @@ ARGS ?=
 RRD ?= artifacts/rerun/evaluate.rrd
 WEB ?= 0
 WEB_PORT ?= 9090
+GRPC_PORT ?= 9876
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
@@ -57,12 +58,13 @@ reproduce: $(STAMP)
 smoke: $(STAMP)
 	$(PY) -m pipelines.smoke $(ARGS)
 
-# WEB=1: rerun's web viewer over HTTP for a headless server (over SSH forward both ports:
-# ssh -L 9090:localhost:9090 -L 9876:localhost:9876 <host>, then open the URL locally).
+# WEB=1: rerun's web viewer over HTTP (WEB_PORT) with the recording on its gRPC server
+# (GRPC_PORT), for a headless server: over SSH forward both ports
+# (ssh -L 9090:localhost:9090 -L 9876:localhost:9876 <host>) and open the URL locally.
 view: $(STAMP)
 ifeq ($(WEB),1)
-	@echo "rerun web viewer on $(RRD): open http://localhost:$(WEB_PORT)/?url=rerun%2Bhttp://localhost:9876/proxy (Ctrl-C stops it)"
-	$(VENV)/bin/rerun --serve-web --web-viewer-port $(WEB_PORT) $(RRD)
+	@echo "rerun web viewer on $(RRD): open http://localhost:$(WEB_PORT)/?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A$(GRPC_PORT)%2Fproxy (Ctrl-C stops it)"
+	$(VENV)/bin/rerun --serve-web --web-viewer-port $(WEB_PORT) --port $(GRPC_PORT) $(RRD)
 else
 	$(VENV)/bin/rerun $(RRD)
 endif

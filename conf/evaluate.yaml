@@ -9,7 +9,7 @@ defaults:
   - evaluation: default
   - disturbance: default
   - logging: default
-  - controller_model: nominal   # the uncertainty models (README, "Uncertainty models"),
+  - controller_model: nominal   # the uncertainty models (docs/uncertainty.md),
   - friction: none              # each at its neutral level
   - sensing: ideal
   - actuation: ideal

@@ -2,7 +2,7 @@
 
 The paper does not say in which unit its gains act: the same gains read in degrees are
 57.3 times stiffer than read in radians. This measures both on the plant and writes
-``<evaluation_dir>/units.md`` and ``units.csv`` for the README's reproduction notes.
+``<evaluation_dir>/units.md`` and ``units.csv`` for docs/reproduction-notes.md.
 Overrides as for `make evaluate`.
 """
 

@@ -154,7 +154,7 @@ def test_synthetic_shape_starts_at_its_seated_posture(default_reference):
 
 def test_synthetic_default_meets_the_normative_ranges(default_reference):
     """The landmarks of the default rise against published sit-to-stand kinematics (the
-    README's reproduction notes): seated knee ~90 deg; trunk (lumbar) flexion 30-45 deg
+    docs/reproduction-notes.md): seated knee ~90 deg; trunk (lumbar) flexion 30-45 deg
     peaking at seat-off; seat-off at 35-45 % of the cycle, where the knee starts to
     extend; hip peak 90-105 deg; seated ankle 5-15 deg, reachable with the arms swung
     forward (shoulder flexion peaking at seat-off, as the shared recording's)."""

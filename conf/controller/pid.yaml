@@ -6,7 +6,7 @@ defaults:
 _target_: sts_repro.controllers.pid.PID
 name: pid
 # The paper does not say in which unit its gains act; in radians they cannot hold the
-# body (README, "Units of the gains").
+# body (docs/reproduction-notes.md, "Units of the gains").
 error_unit: deg        # gains are Nm/deg, Nm/(deg s), Nm/(deg/s)
 dt_s: 0.001            # control period for the integrator
 anti_windup: clamping  # conditional integration at the torque limit; "none" disables it

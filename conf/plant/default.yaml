@@ -64,7 +64,7 @@ joints:
   # drive; identified exoskeleton and humanoid joints: 1.4-9 kg m^2). It also sets the
   # smallest inertia the discrete 1 kHz loop sees: with 2.0 or less the paper's
   # derivative gains (in degrees) chatter between the torque limits on the closed chain,
-  # whose hip no longer carries the trunk rigidly (README, reproduction notes).
+  # whose hip no longer carries the trunk rigidly (docs/reproduction-notes.md).
   actuator_armature_kgm2: 3.0
   hip_rotation_stiffness_nm_per_rad: 50.0   # passive, not actuated (paper Sec. 2.1)
   hip_rotation_damping_nms_per_rad: 5.0
@@ -77,7 +77,7 @@ joints:
     shoulder: [-60, 180]           # shoulder flexion (arm forward of the torso)
     elbow: [0, 150]                # elbow flexion
 
-# The human's own lumbar control (README, reproduction notes: the trunk): a PD on the
+# The human's own lumbar control (docs/reproduction-notes.md: the trunk): a PD on the
 # lumbar joint towards the reference's trunk angle plus the trunk's bias torque at the
 # joint (gravity support). Effective trunk stiffness and damping of Moorhouse & Granata
 # (2005), 2.78 N/mm and 314 N s/m at T10, times r^2 with r = 0.336 m from their
@@ -86,7 +86,7 @@ trunk_servo:
   stiffness_nm_per_rad: 300.0
   damping_nms_per_rad: 35.0
 
-# The human's shoulder and elbow (README, reproduction notes: the arms): the same servo
+# The human's shoulder and elbow (docs/reproduction-notes.md: the arms): the same servo
 # towards the reference's arm angles. The diagonal of the human arm's joint stiffness
 # and viscosity of Shadmehr & Mussa-Ivaldi (1994, J Neurosci 14:3208; K = [15 6; 6 16]
 # N m/rad, B = [2.3 0.9; 0.9 2.4] N m s/rad, shoulder and elbow).
@@ -102,7 +102,7 @@ postures_deg:
   # starts at the reference's first sample, whatever its source. Knee 90, shank 15 deg
   # forward: with the arms swung forward to the recording's seat-off angles the hip
   # reaches the COM 2 cm inside the heel at 102 deg (with ankle 12 it would need 115,
-  # README). Pelvis 7.8 deg posterior and trunk 16.6 deg forward of vertical as the
+  # docs/reproduction-notes.md). Pelvis 7.8 deg posterior and trunk 16.6 deg forward of vertical as the
   # shared recording seated (hip = knee - ankle - 7.8, trunk = 16.6 + 7.8); the arms
   # hanging at the sides (where they are seated does not move the COM at seat-off).
   seated: {hip: 67.2, knee: 90.0, ankle: 15.0, trunk: 24.4, shoulder: 0.0, elbow: 0.0}

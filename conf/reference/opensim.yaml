@@ -21,7 +21,7 @@ opensim:
   # While seated: hold (knee and ankle at the first sample until seat-off, the hip peak,
   # released to the recording with a minimum-jerk blend over seated_release_fraction of
   # the cycle, so the thighs stay on the seat) or recorded (their seated drift lifts the
-  # plant's hips off the seat: README, the reference).
+  # plant's hips off the seat: docs/reproduction-notes.md, the reference).
   seated: hold
   seated_release_fraction: 0.1
   # The plant's hips must leave its seat within this fraction of the cycle after the

@@ -1,6 +1,6 @@
 # The default source: the project's own parametric sit-to-stand with trunk flexion,
 # balanced on the plant (sts_repro/reference/synthetic.py). Angles in degrees, times as
-# fractions of the cycle; the README's reproduction notes give the source of each value.
+# fractions of the cycle; docs/reproduction-notes.md give the source of each value.
 defaults:
   - /schema/reference/synthetic@_here_   # the keys and their types: sts_repro/config/reference.py
   - common
@@ -18,7 +18,7 @@ synthetic:
   # The arm swing: from the seated arms (seated_deg) the shoulders flex and the elbows
   # extend with the hips on the seat, to these angles at seat-off, then go to final_deg
   # with the rise. The shared recording's right arm at seat-off (its hip peak, after the
-  # reference's 6 Hz low-pass), README: arm_flex 107.6, elbow_flex 88.8 deg.
+  # reference's 6 Hz low-pass), docs/reproduction-notes.md: arm_flex 107.6, elbow_flex 88.8 deg.
   seat_off_arms_deg: {shoulder: 107.6, elbow: 88.8}
   timing:
     trunk_flexion_start: 0.08

@@ -36,7 +36,7 @@ class SweepStageConfig:
     disturbance: DisturbanceConfig
     logging: LoggingConfig
     controllers: dict[str, Any]  # each typed by its own controller schema
-    # The uncertainty models (README, "Uncertainty models"), neutral by default.
+    # The uncertainty models (docs/uncertainty.md), neutral by default.
     controller_model: ControllerModelConfig
     friction: FrictionConfig
     sensing: SensingConfig

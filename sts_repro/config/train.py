@@ -90,7 +90,7 @@ class TrainStageConfig:
     controller: RBFMFACConfig  # the low-level controller inside the environment
     controllers: dict[str, Any]  # `proposed`, for its scheduler.seeds (train.seeds)
     logging: LoggingConfig
-    # The uncertainty models (README, "Uncertainty models"), neutral by default.
+    # The uncertainty models (docs/uncertainty.md), neutral by default.
     controller_model: ControllerModelConfig
     friction: FrictionConfig
     sensing: SensingConfig

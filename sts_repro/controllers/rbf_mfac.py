@@ -42,7 +42,7 @@ makes up the difference. ``printed_sign=True`` selects the printed law.
 
 **Units.** ``e1``, ``e2``, ``F`` and ``qdd_d`` are in ``error_unit`` (degrees by default:
 the paper does not say in which unit its gains act, and in radians they cannot hold the
-body; see the README's "Units of the gains"); ``tau`` is in Nm, so ``a`` is in
+body; see docs/reproduction-notes.md, "Units of the gains"); ``tau`` is in Nm, so ``a`` is in
 ``error_unit``/s^2 per Nm. Every term of ``a tau`` is linear in the unit, so degrees are
 the radian law with ``a`` divided by 180/pi: the loop gains are 57 times stiffer. The RBF
 inputs are in ``rbf_input_unit`` (default: the error unit, the same signals as the

@@ -4,7 +4,7 @@ The cycle is generated at a motion-capture-like rate over a natural duration, th
 through the same processing as a recording (:mod:`sts_repro.reference.processing`). It
 has four columns: hip, knee, ankle and the trunk (the plant's lumbar flexion, the
 trunk relative to the pelvis). Its shape follows published sit-to-stand kinematics
-(the README's reproduction notes give the source of every default): the trunk and the
+(docs/reproduction-notes.md give the source of every default): the trunk and the
 hips flex while the thighs are on the seat, the lumbar spine taking a fixed share of
 the hip's flexion; at seat-off the hip, knee and lumbar spine start to extend together
 to upright, and the ankle keeps the balance (the paper, Sec. 2.2: the ankle "provides a

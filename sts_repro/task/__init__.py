@@ -20,7 +20,7 @@ The modules, each one concept, from the top down:
   :mod:`~sts_repro.task.disturbance`: the uncertainty models the loop runs, and
   :mod:`~sts_repro.task.levels`, the check of their levels.
 
-The uncertainty models of the plant (README, "Uncertainty models"), each neutral by
+The uncertainty models of the plant (docs/uncertainty.md), each neutral by
 default and each a config group (``conf/<group>/``) that
 :meth:`SitToStandPhysics.from_config` reads from the stage's config:
 
