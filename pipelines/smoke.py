@@ -5,10 +5,11 @@ It is `make reproduce` (:mod:`pipelines.reproduce`) with :data:`SMOKE_OVERRIDES`
 the command line's: each override reaches the stages whose config has its key, as
 ``ARGS`` does. The budget: 1 s rollouts (the disturbances start at 0.5 s); one TD3 seed
 of two 1 s episodes, learning from the 32nd transition on mini-batches of 32 (so that it
-updates); two subjects for the population training; two Optuna trials; a disturbance grid
-of 5 controllers x 2 joints x 2 magnitudes; the study at one level per axis (``conf/uncertainty/smoke.yaml``). Its REPORT.md says first that it is a
-smoke run (``report.smoke``). Its numbers show that the pipeline runs; they reproduce
-nothing. After the stages it checks that each stage left its recordings.
+updates); two subjects for the population training; two Optuna trials; a disturbance
+grid of 5 controllers x 2 joints x 2 magnitudes; the study at one level per axis
+(``conf/uncertainty/smoke.yaml``). Its REPORT.md says first that it is a smoke run
+(``report.smoke``). Its numbers show that the pipeline runs; they reproduce nothing.
+After the stages it checks that each stage left its recordings.
 
     python -m pipelines.smoke [override ...]
 """

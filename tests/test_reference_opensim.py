@@ -101,8 +101,8 @@ def test_reads_the_real_recording():
     assert mot.in_degrees is True and mot.data.shape == (131, 36)
     t, q = load_mot_kinematics(RECORDING_MOT, side="right")
     deg = np.rad2deg(q)
-    # Landmarks of docs/reproduction-notes.md beside the recording (right side); the trunk is the lumbar
-    # flexion giving the plant's torso the recorded 16.6 deg forward of vertical.
+    # Landmarks of docs/reproduction-notes.md beside the recording (right side); the trunk
+    # is the lumbar flexion giving the plant's torso the recorded 16.6 deg forward of vertical.
     np.testing.assert_allclose(deg[0, :4], [77.1, 92.3, 7.3, 24.4], atol=0.1)
     # The arms: arm_flex_r and elbow_flex_r as recorded, positive forward / flexed.
     arms = [mot.columns.index(c) for c in ("arm_flex_r", "elbow_flex_r")]

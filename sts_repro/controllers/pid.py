@@ -9,8 +9,8 @@ The law, per joint (the same gains on the right and left joint of a type):
 
 with ``c`` the radians-to-``error_unit`` factor (``180/pi`` for degrees, 1 for
 radians). The paper does not say in which unit its gains act; in radians Table 6's
-gains cannot hold the body (docs/reproduction-notes.md, "Units of the gains"), so by default they are
-Nm per degree. The derivative acts on the measured velocity error, not on a
+gains cannot hold the body (docs/reproduction-notes.md, "Units of the gains"), so by
+default they are Nm per degree. The derivative acts on the measured velocity error, not on a
 differentiated position, so there is no derivative filter to tune.
 
 Anti-windup is conditional integration (the "clamping" of Simulink's PID block): the

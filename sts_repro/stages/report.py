@@ -439,7 +439,7 @@ def _header(missing: list[str], verdicts, tol: claims.Tolerance) -> str:
     return (
         "# Reproduction report\n\n"
         + (SMOKE_NOTICE if cfg.report.smoke else "")
-        +         "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
+        + "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
         "Sit-to-Stand Transitions*, reproduced on a MuJoCo / dm-control plant. Every number "
         'in an "ours" column is computed from the artifacts; the paper\'s published values '
         'appear only in the columns labelled "paper".\n\n'
