@@ -434,11 +434,12 @@ def _missing_artifacts(inputs: ReportInputs) -> list[str]:
     return missing
 
 
-def _header(missing: list[str], verdicts, tol: claims.Tolerance) -> str:
-    """The report's title, what it went without and the headline claims' verdicts."""
+def _header(missing: list[str], verdicts, tol: claims.Tolerance, smoke: bool) -> str:
+    """The report's title (and, for ``smoke``, that it is a smoke run's), what it went
+    without and the headline claims' verdicts."""
     return (
         "# Reproduction report\n\n"
-        + (SMOKE_NOTICE if cfg.report.smoke else "")
+        + (SMOKE_NOTICE if smoke else "")
         + "*Deep RL-Tuned Model-Free Adaptive Control for Lower-Limb Exoskeletons During "
         "Sit-to-Stand Transitions*, reproduced on a MuJoCo / dm-control plant. Every number "
         'in an "ours" column is computed from the artifacts; the paper\'s published values '
@@ -508,7 +509,8 @@ def run(cfg: DictConfig) -> dict:
     own_config = OmegaConf.to_container(cfg, resolve=True)
     setup = _setup_sections(inputs, own_config, time.perf_counter() - started)
     missing = _missing_artifacts(inputs)
-    document = "\n".join([_header(missing, verdicts, tol), *sections, *setup])
+    header = _header(missing, verdicts, tol, bool(cfg.report.smoke))
+    document = "\n".join([header, *sections, *setup])
     report_path = write_text(report_dir / "REPORT.md", document)
     written.append(report_path)
     return {
