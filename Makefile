@@ -1,6 +1,6 @@
 # sts_repro: every stage is `python -m pipelines.<stage>` with Hydra overrides in ARGS.
 #   make reproduce                      # reference -> train -> tune -> evaluate -> sweep -> uncertainty -> report
-#   make smoke                          # every stage at a tiny budget into artifacts/smoke/ (a few minutes)
+#   make smoke                          # every stage at a tiny budget into artifacts/smoke/
 #   make evaluate ARGS="controller=pid controller.kp.hip=250"
 PYTHON_BOOT ?= python3.11
 VENV := .venv

@@ -1,5 +1,5 @@
 """`make smoke`: every stage of `make reproduce` end to end at a tiny budget, into
-``artifacts/smoke/``, in a few minutes.
+``artifacts/smoke/``.
 
 It is `make reproduce` (:mod:`pipelines.reproduce`) with :data:`SMOKE_OVERRIDES` before
 the command line's: each override reaches the stages whose config has its key, as
