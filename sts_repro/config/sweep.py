@@ -20,6 +20,8 @@ from sts_repro.config.uncertainty_models import (
 @dataclass
 class SweepConfig:
     controller: str | None  # a key of `controllers`; the grid sweeps it
+    joints: str  # the grid's disturbed joints, comma-separated (hydra.sweeper.params)
+    magnitudes_nm: str  # the grid's magnitudes, comma-separated
 
 
 @dataclass
@@ -34,7 +36,7 @@ class SweepStageConfig:
     disturbance: DisturbanceConfig
     logging: LoggingConfig
     controllers: dict[str, Any]  # each typed by its own controller schema
-    # The uncertainty models (README, "Uncertainty models"), neutral by default.
+    # The uncertainty models (docs/uncertainty.md), neutral by default.
     controller_model: ControllerModelConfig
     friction: FrictionConfig
     sensing: SensingConfig

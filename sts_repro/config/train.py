@@ -37,6 +37,9 @@ class TrainConfig:
     average_window: int
     torch_threads: int
     log_every_episodes: int  # one log line per this many episodes of all seeds
+    # each seed's recording: <paths.rerun_dir>/<recording_name>_seed_<k>.rrd, one name per
+    # stage so that train_population does not overwrite the paper's training's
+    recording_name: str = "train"
     # none | population: each episode on a subject drawn from `population` (domain
     # randomisation; sts_repro/rl/randomize.py)
     randomize: str = "none"
@@ -87,7 +90,7 @@ class TrainStageConfig:
     controller: RBFMFACConfig  # the low-level controller inside the environment
     controllers: dict[str, Any]  # `proposed`, for its scheduler.seeds (train.seeds)
     logging: LoggingConfig
-    # The uncertainty models (README, "Uncertainty models"), neutral by default.
+    # The uncertainty models (docs/uncertainty.md), neutral by default.
     controller_model: ControllerModelConfig
     friction: FrictionConfig
     sensing: SensingConfig
