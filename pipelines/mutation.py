@@ -174,6 +174,37 @@ TARGETS: tuple[Target, ...] = (
     ),
 )
 
+# The targets of the plant, the references, the study and the report's formulas: each
+# with the tests that check it against something independent (a hand computation, a
+# published formula, a physical invariant, planted data).
+TARGETS += (
+    Target(
+        "anthropometry",
+        (
+            "sts_repro/model/anthropometry.py",
+            "sts_repro/model/builder.py",
+            "sts_repro/model/population.py",
+        ),
+        ("tests/test_anthropometry_inertia.py",),
+        # The builder's inertials only (its geometry is the plant tests'): the functions
+        # that place a segment's mass and inertia, less their geoms' drawing attributes.
+        functions=(
+            "x_human_segments",
+            "x__positive",
+            "x_forearm_and_hand",
+            "x_hat_parts",
+            "x_upper_body",
+            "x__segment_inertial",
+            "x__foot",
+            "xǁSubjectǁplant_overrides",
+            "x__check",
+            "x_sample_population",
+            "x_perturb_segments",
+        ),
+        skip=r"rgba=|contype=|conaffinity=|size=\[|name=f|type=\"|mass=0,",
+    ),
+)
+
 NJIT_LINE = re.compile(r"^\s*@numba\.njit\b.*\n", re.MULTILINE)
 SECTION = re.compile(r"^\[tool\.mutmut\]\n(?:(?!\[).*\n)*", re.MULTILINE)
 
@@ -228,8 +259,9 @@ def prepare(target: Target) -> Path:
     return work
 
 
-def run_target(target: Target) -> float:
-    """Run mutmut on ``target``; returns the wall time in seconds."""
+def run_target(target: Target, children: int | None = None) -> float:
+    """Run mutmut on ``target`` with ``children`` mutants at a time (default: one per
+    core); returns the wall time in seconds."""
     work = prepare(target)
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     if target.plain_python:
@@ -237,7 +269,7 @@ def run_target(target: Target) -> float:
     names = [f"{_module_of(s)}.{f}__mutmut_*" for s in target.sources for f in target.functions]
     mutmut = str(Path(sys.executable).with_name("mutmut"))
     # One mutant per core: each child runs its few test files in one process.
-    children = str(os.cpu_count() or 1)
+    children = str(children or os.cpu_count() or 1)
     command = ["nice", "-n", "10", mutmut, "run", "--max-children", children, *names]
     started = time.perf_counter()
     with open(work / "mutmut.log", "w") as log:
@@ -361,6 +393,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument(
         "--summary-only", action="store_true", help="rewrite summary.md from the last runs"
     )
+    parser.add_argument(
+        "--max-children", type=int, default=None, help="mutants at a time (default: the cores)"
+    )
     args = parser.parse_args(argv)
     known = {t.name: t for t in TARGETS}
     unknown = [name for name in args.targets if name not in known]
@@ -374,7 +409,7 @@ def main(argv: list[str]) -> int:
         started = time.perf_counter()
         # A bar over the targets (disable=None: none when stdout is not a terminal).
         for target in tqdm(targets, desc="mutation", unit="target", disable=None):
-            walls[target.name] = run_target(target)
+            walls[target.name] = run_target(target, args.max_children)
             write_text(walls_path, json.dumps(walls, indent=2) + "\n")
         print(f"[mutation] wall time {time.perf_counter() - started:.0f} s", flush=True)
     done = tuple(t for t in TARGETS if (OUT_DIR / t.name / "mutants").exists())
