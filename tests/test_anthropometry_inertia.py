@@ -25,6 +25,8 @@ from sts_repro.model.population import (
     sample_population,
 )
 
+from .conftest import CONF_DIR
+
 TOTAL_KG, HEIGHT_M = 75.0, 1.75
 EXO_KG = 0.3575 + 2 * (0.1823 + 0.0537 + 0.0682 + 0.4594 + 0.0682 + 0.3474 + 0.0682 + 0.3656)
 """The paper's Table 1 links: the backboard once, the others per leg."""
@@ -48,6 +50,15 @@ ANKLE_HEIGHT, HEEL = 0.039, 0.20
 """Winter's ankle height / H; the heel behind the ankle / foot length."""
 
 
+@pytest.fixture(scope="module")
+def plant_cfg():
+    """``conf/plant/default.yaml`` read as it is (Hydra's composition adds only its
+    schema's types): a fork per mutant need not compose the whole config."""
+    cfg = OmegaConf.load(CONF_DIR / "plant" / "default.yaml")
+    del cfg["defaults"]
+    return cfg
+
+
 def winter(name, human_kg=HUMAN_KG, height_m=HEIGHT_M):
     """(mass, length, COM from proximal, transverse inertia about the COM) by hand."""
     mass_f, length_f, com_f, k_f = PELVIS if name == "pelvis" else WINTER[name]
@@ -65,20 +76,13 @@ def compiled(plant_cfg, posture="seated"):
     return physics
 
 
-@pytest.fixture(scope="module")
-def nominal(plant_cfg):
-    return compiled(plant_cfg, "standing")
-
-
 def body(physics, name):
     model = physics.model
     i = model.name2id(name, "body")
     return model.body_mass[i], model.body_inertia[i].copy(), model.body_ipos[i].copy()
 
 
-@pytest.mark.parametrize("segment", ["thigh", "shank"])
-@pytest.mark.parametrize("side", ["l", "r"])
-def test_leg_segment_inertia_is_winters(nominal, segment, side):
+def check_leg_segment(nominal, segment, side):
     mass, length, com, transverse = winter(segment)
     got_mass, inertia, ipos = body(nominal, f"{segment}_{side}")
     assert got_mass == pytest.approx(mass, rel=1e-9)
@@ -91,13 +95,7 @@ def test_leg_segment_inertia_is_winters(nominal, segment, side):
     assert ipos == pytest.approx([0.0, 0.0, expected_z], abs=1e-12)
 
 
-def test_thigh_inertia_by_the_numbers(nominal):
-    # 0.100 x 71.4165 kg, (0.323 x 0.245 x 1.75 m)^2: 0.1370 kg m^2; a 2-3x error fails.
-    assert body(nominal, "thigh_l")[1][0] == pytest.approx(0.13697, rel=1e-4)
-
-
-@pytest.mark.parametrize("side", ["l", "r"])
-def test_foot_inertia_is_winters(nominal, side):
+def check_foot(nominal, side):
     mass, length, _, transverse = winter("foot")
     got_mass, inertia, ipos = body(nominal, f"foot_{side}")
     assert got_mass == pytest.approx(mass, rel=1e-9)
@@ -109,8 +107,7 @@ def test_foot_inertia_is_winters(nominal, side):
     assert ipos == pytest.approx([length / 2 - HEEL * length, 0.0, z], abs=1e-12)
 
 
-@pytest.mark.parametrize("side", ["l", "r"])
-def test_arm_inertia_is_winters(nominal, side):
+def check_arm(nominal, side):
     mass, length, com, transverse = winter("upper_arm")
     got_mass, inertia, ipos = body(nominal, f"upper_arm_{side}")
     assert got_mass == pytest.approx(mass, rel=1e-9)
@@ -132,7 +129,7 @@ def test_arm_inertia_is_winters(nominal, side):
     assert ipos == pytest.approx([0.0, 0.0, -com], abs=1e-12)
 
 
-def test_pelvis_inertia_is_de_levas(nominal):
+def check_pelvis(nominal):
     mass, length, com, transverse = winter("pelvis")
     got_mass, inertia, ipos = body(nominal, "pelvis")
     assert got_mass == pytest.approx(mass, rel=1e-9)
@@ -146,7 +143,7 @@ def test_pelvis_inertia_is_de_levas(nominal):
 HAT_BODIES = ("pelvis", "trunk", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r")
 
 
-def test_hat_parts_standing_give_winters_hat(nominal):
+def check_hat(nominal):
     # Upright with the arms hanging, the pelvis, the upper body and the arms together
     # are Winter's HAT: its mass, its COM 0.626 of its length above the hip, and its
     # sagittal moment of inertia m (0.496 L)^2 about that COM.
@@ -168,6 +165,20 @@ def test_hat_parts_standing_give_winters_hat(nominal):
     assert inertia_yy == pytest.approx(transverse, rel=1e-9)
 
 
+def test_compiled_segments_are_winters(plant_cfg):
+    # One compiled plant for every check (mutation testing runs this test per mutant).
+    nominal = compiled(plant_cfg, "standing")
+    for side in ("l", "r"):
+        for segment in ("thigh", "shank"):
+            check_leg_segment(nominal, segment, side)
+        check_foot(nominal, side)
+        check_arm(nominal, side)
+    check_pelvis(nominal)
+    check_hat(nominal)
+    # 0.100 x 71.4165 kg, (0.323 x 0.245 x 1.75 m)^2: 0.1370 kg m^2; a 2-3x error fails.
+    assert body(nominal, "thigh_l")[1][0] == pytest.approx(0.13697, rel=1e-4)
+
+
 def test_upper_body_by_hand(segments_cfg):
     segments = human_segments(segments_cfg, HUMAN_KG, HEIGHT_M)
     upper = segments["upper_body"]
@@ -177,7 +188,10 @@ def test_upper_body_by_hand(segments_cfg):
     forearm = segments["forearm_hand"]
     z_u = l_hat - c_u
     z_f = l_hat - l_u - forearm.com_from_proximal_m
-    parts = [(m_p, z_p, i_p), *[(m_u, z_u, i_u), (forearm.mass_kg, z_f, forearm.transverse_inertia_kgm2)] * 2]
+    parts = [
+        (m_p, z_p, i_p),
+        *[(m_u, z_u, i_u), (forearm.mass_kg, z_f, forearm.transverse_inertia_kgm2)] * 2,
+    ]
     mass = m_hat - sum(m for m, _, _ in parts)
     z = (m_hat * z_hat - sum(m * zi for m, zi, _ in parts)) / mass
     inertia = i_hat - sum(i + m * (zi - z_hat) ** 2 for m, zi, i in parts) - mass * (z - z_hat) ** 2
@@ -193,7 +207,7 @@ def test_upper_body_by_hand(segments_cfg):
     )
 
 
-def test_short_subject_longitudinal_inertia_is_capped(plant_cfg):
+def test_other_subjects_scale_and_cap_the_inertias(plant_cfg):
     # At 1.40 m the pelvis's cylinder (radius 0.14 m) would exceed the sum of its two
     # transverse moments; the builder caps it there (a thin disc).
     cfg = OmegaConf.merge(plant_cfg, {"subject": {"height_m": 1.40}})
@@ -204,9 +218,7 @@ def test_short_subject_longitudinal_inertia_is_capped(plant_cfg):
     # The thigh's cylinder stays below its cap.
     mass, _, _, _ = winter("thigh", height_m=1.40)
     assert body(physics, "thigh_l")[1][2] == pytest.approx(0.5 * mass * 0.07**2, rel=1e-9)
-
-
-def test_heavier_subject_scales_masses_and_inertias(plant_cfg):
+    # A heavier, taller subject: every mass by the human mass, every inertia by m L^2.
     cfg = OmegaConf.merge(plant_cfg, {"subject": {"mass_kg": 90.0, "height_m": 1.9}})
     physics = compiled(cfg)
     human = 90.0 - EXO_KG
@@ -255,7 +267,9 @@ def test_non_positive_subject_is_refused(segments_cfg, mass, height, key):
 def test_mass_fractions_must_sum_to_one(segments_cfg, segment, fraction):
     # Within 1 % the body is accepted; off by more, refused (HAT + 2 x each leg segment).
     with pytest.raises(PlantConfigError, match="mass fractions sum to"):
-        human_segments(_segments(segments_cfg, **{f"{segment}__mass_fraction": fraction}), HUMAN_KG, HEIGHT_M)
+        human_segments(
+            _segments(segments_cfg, **{f"{segment}__mass_fraction": fraction}), HUMAN_KG, HEIGHT_M
+        )
     ok = {"thigh": 0.104, "shank": 0.0440, "hat": 0.671}[segment]
     human_segments(_segments(segments_cfg, **{f"{segment}__mass_fraction": ok}), HUMAN_KG, HEIGHT_M)
 

@@ -187,9 +187,7 @@ def test_torque_floor_by_hand(physics):
     assert floor.seat_off_s == pytest.approx(0.03, abs=1e-12)
     at_zero = torque_floor(physics, reference, 0)
     np.testing.assert_allclose(at_zero.peak_nm, np.abs(full).max(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(
-        at_zero.rms_nm, np.sqrt((full[1:] ** 2).mean(axis=0)), rtol=1e-12
-    )
+    np.testing.assert_allclose(at_zero.rms_nm, np.sqrt((full[1:] ** 2).mean(axis=0)), rtol=1e-12)
     last = torque_floor(physics, reference, len(reference) - 1)
     np.testing.assert_allclose(last.peak_nm, np.abs(full[-1]), rtol=1e-12)
     for bad in (-1, len(reference)):

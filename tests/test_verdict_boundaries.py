@@ -77,9 +77,7 @@ def test_the_average_row_does_not_decide_the_failure():
     assert not study.with_failure(rows, BOUND_DEG)["failed"].any()
 
 
-@pytest.mark.parametrize(
-    "differ", ["controller", "seed", "axis", "level", "subject_id"]
-)
+@pytest.mark.parametrize("differ", ["controller", "seed", "axis", "level", "subject_id"])
 def test_each_run_fails_on_its_own(differ):
     # Two runs alike but for one key: only the bad one fails.
     good = run_rows("pid", "none", "s01", [0.1, 0.1, 0.1], seed=0)
@@ -108,9 +106,7 @@ def test_prepare_results_names_a_missing_column():
 
 def test_level_summary_on_known_runs():
     rmse = [0.1, 0.2, 0.4, 0.8, 3.0]
-    runs = [
-        run_rows("pid", "none", f"s{i}", [r] * 3, step=1.0 + i) for i, r in enumerate(rmse)
-    ]
+    runs = [run_rows("pid", "none", f"s{i}", [r] * 3, step=1.0 + i) for i, r in enumerate(rmse)]
     runs.append(run_rows("pid", "none", "s9", [np.nan] * 3, step=np.nan, diverged=True))
     runs.append(run_rows("lqr", "none", "s1", [0.3] * 3, step=2.0))
     summary = study.level_summary(results_of(runs))
