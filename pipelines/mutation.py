@@ -203,6 +203,55 @@ TARGETS += (
         ),
         skip=r"rgba=|contype=|conaffinity=|size=\[|name=f|type=\"|mass=0,",
     ),
+    Target("ground", ("sts_repro/ground.py",), ("tests/test_physics_invariants.py",)),
+    Target(
+        "reference",
+        (
+            "sts_repro/reference/processing.py",
+            "sts_repro/reference/phases.py",
+            "sts_repro/reference/opensim.py",
+        ),
+        ("tests/test_reference_signals.py", "tests/test_reference_opensim.py"),
+    ),
+    Target(
+        "uncertainty",
+        ("sts_repro/report/uncertainty.py", "sts_repro/stages/uncertainty.py"),
+        ("tests/test_verdict_boundaries.py",),
+        # The verdict and the metrics it uses; the tables' and figures' drawing and the
+        # stage's cells and overrides are the study tests' (tests/test_uncertainty_study.py).
+        functions=(
+            "x_with_failure",
+            "x_prepare_results",
+            "x_level_summary",
+            "x__ladder",
+            "x_failure_magnitudes",
+            "x_beats",
+            "x_axis_verdicts",
+            "x_torque_step_nm",
+        ),
+    ),
+    Target(
+        "report_formulas",
+        (
+            "sts_repro/report/stiffness.py",
+            "sts_repro/report/torque_floor.py",
+            "sts_repro/report/estimator.py",
+        ),
+        ("tests/test_report_formulas.py", "tests/test_estimator.py", "-m", "not slow"),
+        # The formulas and the tables they fill, not the estimator's figure.
+        functions=(
+            "x_implied_stiffness",
+            "x_stiffness_table",
+            "x_stiffness_markdown",
+            "xǁTorqueFloorǁrows",
+            "x_required_torque",
+            "x_torque_floor",
+            "x_after_seat_off",
+            "x_estimator_metrics",
+            "x_estimator_table",
+            "x_estimator_lines",
+        ),
+    ),
 )
 
 NJIT_LINE = re.compile(r"^\s*@numba\.njit\b.*\n", re.MULTILINE)
