@@ -205,6 +205,34 @@ TARGETS += (
     ),
     Target("ground", ("sts_repro/ground.py",), ("tests/test_physics_invariants.py",)),
     Target(
+        "rollout",
+        ("sts_repro/evaluation/rollout.py",),
+        ("tests/test_rollout_record.py", "tests/test_estimator.py", "-m", "not slow"),
+        # The record and its replay; the replay's centre of pressure is ground's target.
+        functions=(
+            "xǁEstimateRecordǁ*",
+            "x_estimate_record",
+            "xǁRolloutǁ*",
+            "x_simulate",
+            "x_replay_inputs",
+        ),
+    ),
+    Target(
+        "env_reward",
+        ("sts_repro/rl/env.py",),
+        ("tests/test_env_reward.py",),
+        # Eq. 25's observation and Eq. 30's reward; the episode loop is test_rl_env.py's.
+        functions=(
+            "x_tracking_signals",
+            "x__observation_from",
+            "x__reward_from",
+            "x_reward_terms",
+            "x_agent_observation",
+            "x_agent_reward",
+        ),
+        isolation="forkserver",
+    ),
+    Target(
         "reference",
         (
             "sts_repro/reference/processing.py",
