@@ -185,7 +185,11 @@ TARGETS += (
             "sts_repro/model/builder.py",
             "sts_repro/model/population.py",
         ),
-        ("tests/test_anthropometry_inertia.py",),
+        # The soles' test: the feet's geoms place the support polygon.
+        (
+            "tests/test_anthropometry_inertia.py",
+            "tests/test_physics_invariants.py::test_the_soles_by_hand",
+        ),
         # The builder's inertials only (its geometry is the plant tests'): the functions
         # that place a segment's mass and inertia, less their geoms' drawing attributes.
         functions=(
@@ -239,7 +243,11 @@ TARGETS += (
             "sts_repro/reference/phases.py",
             "sts_repro/reference/opensim.py",
         ),
-        ("tests/test_reference_signals.py", "tests/test_reference_opensim.py"),
+        (
+            "tests/test_reference_signals.py",
+            "tests/test_reference_opensim.py",
+            "tests/test_opensim_reader.py",
+        ),
     ),
     Target(
         "uncertainty",

@@ -10,6 +10,8 @@ README). The numbers below are the table's, not read from the config, so that a 
 formula or a wrong key in the builder fails here.
 """
 
+import re
+
 import mujoco
 import numpy as np
 import pytest
@@ -17,6 +19,7 @@ from dm_control import mjcf
 from omegaconf import OmegaConf
 
 from sts_repro.model import PlantConfigError, build_model, human_segments
+from sts_repro.model.anthropometry import Segment, upper_body
 from sts_repro.model.population import (
     PERTURBED_SEGMENTS,
     PopulationConfigError,
@@ -199,6 +202,8 @@ def test_upper_body_by_hand(segments_cfg):
     assert upper.length_m == pytest.approx(l_hat - l_p, rel=1e-12)
     assert upper.com_from_proximal_m == pytest.approx(z - l_p, rel=1e-12)
     assert upper.transverse_inertia_kgm2 == pytest.approx(inertia, rel=1e-12)
+    # The forearm and hand in line: their two lengths.
+    assert forearm.length_m == pytest.approx((0.146 + 0.108) * HEIGHT_M, rel=1e-12)
     # The README's numbers: 31.1 kg, COM 0.240 m above the lumbar joint, 2.03 kg m^2.
     assert (upper.mass_kg, upper.com_from_proximal_m, upper.transverse_inertia_kgm2) == (
         pytest.approx(31.14, abs=0.01),
@@ -274,12 +279,39 @@ def test_mass_fractions_must_sum_to_one(segments_cfg, segment, fraction):
     human_segments(_segments(segments_cfg, **{f"{segment}__mass_fraction": ok}), HUMAN_KG, HEIGHT_M)
 
 
+LIGHTER = (
+    "plant.segments.pelvis and the arms must be lighter than plant.segments.hat, the pelvis shorter"
+)
+NO_INERTIA = (
+    "plant.segments.pelvis and the arms leave the HAT's upper body no positive "
+    "inertia or put its centre of mass below the lumbar joint"
+)
+
+
+def test_the_upper_body_at_its_boundaries():
+    # Parts exactly as heavy as the HAT: no upper body; 0.5 kg left: a body (whose
+    # inertia is then not positive); a pelvis as long as the HAT: refused.
+    hat = Segment(10.0, 1.0, 0.6, 1.0)
+    parts = [(Segment(4.0, 0.2, 0.1, 0.01), 0.1), (Segment(3.0, 0.3, 0.1, 0.01), 0.8)] * 1
+    parts.append((Segment(3.0, 0.3, 0.1, 0.01), 0.8))
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(LIGHTER)}$"):
+        upper_body(hat, parts)
+    lighter = [(Segment(3.5, 0.2, 0.1, 0.01), 0.1), *parts[1:]]
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(NO_INERTIA)}$"):
+        upper_body(hat, lighter)
+    long_pelvis = [(Segment(1.0, 1.0, 0.1, 0.01), 0.1)]
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(LIGHTER)}$"):
+        upper_body(hat, long_pelvis)
+    ok = upper_body(hat, [(Segment(1.0, 0.5, 0.1, 0.01), 0.1)])
+    assert ok.length_m == pytest.approx(0.5) and ok.mass_kg == 9.0
+
+
 def test_pelvis_heavier_or_longer_than_the_hat_is_refused(segments_cfg):
-    with pytest.raises(PlantConfigError, match="lighter than plant.segments.hat"):
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(LIGHTER)}$"):
         human_segments(_segments(segments_cfg, pelvis__mass_fraction=0.6), HUMAN_KG, HEIGHT_M)
-    with pytest.raises(PlantConfigError, match="the pelvis shorter"):
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(LIGHTER)}$"):
         human_segments(_segments(segments_cfg, pelvis__length_fraction=0.3), HUMAN_KG, HEIGHT_M)
-    with pytest.raises(PlantConfigError, match="no positive inertia"):
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(NO_INERTIA)}$"):
         human_segments(_segments(segments_cfg, pelvis__gyration_fraction=4.0), HUMAN_KG, HEIGHT_M)
 
 
@@ -355,6 +387,11 @@ def test_perturbed_segments_are_uniform_in_their_band():
     inertias = np.array([list(s.inertia_scale.values()) for s in perturbed]).ravel()
     assert abs(np.corrcoef(masses, inertias)[0, 1]) < 0.1
     assert perturb_segments(subjects[:2], 0.2, seed=3) == perturbed[:2]
+    # One stream from the seed, in subject order: (mass, inertia) x segment per subject.
+    stream = np.random.default_rng(3).uniform(0.8, 1.2, size=(3, 2, len(PERTURBED_SEGMENTS)))
+    for subject, (mass, inertia) in zip(perturbed[:3], stream, strict=True):
+        assert list(subject.mass_scale.values()) == mass.tolist()
+        assert list(subject.inertia_scale.values()) == inertia.tolist()
     assert perturb_segments(subjects[:2], 0.2, seed=4) != perturbed[:2]
     assert perturb_segments(subjects[:1], 0.0, seed=3)[0].mass_scale["hat"] == 1.0
 

@@ -316,7 +316,10 @@ def test_phase_start_times():
     [
         ({"onset_fraction": 0.0}, r"reference\.phases\.onset_fraction=0: must be in \(0, 1\)"),
         ({"mid_fraction": 1.0}, r"reference\.phases\.mid_fraction=1: must be in \(0, 1\)"),
-        ({"mid_fraction": 0.95, "final_fraction": 0.95}, r"need mid_fraction < final_fraction"),
+        (
+            {"mid_fraction": 0.95, "final_fraction": 0.95},
+            r"^reference\.phases: need mid_fraction < final_fraction$",
+        ),
     ],
 )
 def test_bad_phase_rule_names_its_key(cfg, message):
