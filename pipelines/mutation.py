@@ -248,6 +248,9 @@ TARGETS += (
             "tests/test_reference_opensim.py",
             "tests/test_opensim_reader.py",
         ),
+        # The numbers and the rules, not the wording of the errors (the bad-input tests
+        # match their messages): a line that only builds a message is left alone.
+        skip=r"""ReferenceDataError\(f?"|^\s*f?"[^"]*"\)?$""",
     ),
     Target(
         "uncertainty",
