@@ -237,6 +237,27 @@ TARGETS += (
         isolation="forkserver",
     ),
     Target(
+        "closed_loop_models",
+        (
+            "sts_repro/task/sensing.py",
+            "sts_repro/task/actuation.py",
+            "sts_repro/task/human.py",
+            "sts_repro/task/levels.py",
+            "sts_repro/task/tick.py",
+        ),
+        # The models tick by tick; the divergence runs are the target below's.
+        ("tests/test_closed_loop_models.py", "-k", "not diverge"),
+        plain_python=True,
+    ),
+    Target(
+        "divergence",
+        ("sts_repro/task/closed_loop.py",),
+        ("tests/test_closed_loop_models.py", "-k", "diverge"),
+        functions=("xǁClosedLoopǁ_run_ticks",),
+        # The check: its period, its bound and where it stops the run.
+        lines=r"check_every|max_reduce|bound|self\.diverged|return k",
+    ),
+    Target(
         "reference",
         (
             "sts_repro/reference/processing.py",
