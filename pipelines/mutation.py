@@ -311,6 +311,9 @@ TARGETS += (
             "x_estimator_table",
             "x_estimator_lines",
         ),
+        # The numbers, not the wording: the lines that are only text (the table's header,
+        # the note, the sentences' f-strings) are left alone.
+        skip=r"""^\s*\+?\s*f?"[^"]*"?,?$|^\s*\+ f"|^\s*f"|^\s*"[^"]*"$""",
     ),
 )
 

@@ -103,7 +103,7 @@ def test_a_moving_body_is_pushed_by_m_times_its_centre_of_mass_acceleration(mode
 
 def test_every_nth_sample_of_a_reference(model):
     qpos = symmetric_qpos(model, 30.0, 40.0, 5.0)
-    n = 25
+    n = 21  # the last sample is one: samples 0, 10 and 20
     zeros = np.zeros((n, model.nv))
     t = np.arange(n) * 2e-3
     cop = reference_centre_of_pressure(model, t, np.tile(qpos, (n, 1)), zeros, zeros, every=10)

@@ -15,6 +15,7 @@ from sts_repro.report.estimator import (
     ESTIMATOR_COLUMNS,
     SEAT_OFF_PHASE,
     after_seat_off,
+    estimator_lines,
     estimator_metrics,
     estimator_table,
 )
@@ -126,11 +127,16 @@ def test_stiffness_table_without_runs_is_all_missing():
 def test_stiffness_markdown_states_both_units():
     table = stiffness_table(planted_robustness(), 0.1)
     text = stiffness_markdown(table, 0.1)
-    ours = 12.0 / math.sqrt((0.4**2 - 0.2**2) / 0.1)
-    hip_row = next(line for line in text.splitlines() if line.startswith("| hip"))
-    # Nm/deg to Nm/rad: times 180/pi.
-    assert f"{ours:.1f} Nm/deg ({ours * 180 / math.pi:.0f} Nm/rad)" in hip_row
-    assert f"{ours * math.pi / 180:.1f} Nm/deg ({ours:.0f} Nm/rad)" in hip_row
+    paper = math.sqrt((0.285**2 - 0.124**2) / 0.1)
+    ours = math.sqrt((0.4**2 - 0.2**2) / 0.1)
+    k = 12.0 / ours
+    # Nm/deg to Nm/rad: times 180/pi; our deflection to four decimals, the paper's three.
+    hip = (
+        f"| hip | 12 | {paper:.3f} | {12.0 / paper:.1f} Nm/deg ({12.0 / paper * 180 / math.pi:.0f}"
+        f" Nm/rad) | {ours:.4f} | {k:.1f} Nm/deg ({k * 180 / math.pi:.0f} Nm/rad) | "
+        f"{k * math.pi / 180:.1f} Nm/deg ({k:.0f} Nm/rad) |"
+    )
+    assert hip in text.splitlines()
     knee_row = next(line for line in text.splitlines() if line.startswith("| knee"))
     assert knee_row.count("—") == 3  # our deflection and both readings missing
     assert "f = 0.1 (the disturbance window" in text
@@ -286,3 +292,10 @@ def test_estimator_refuses_a_run_without_its_record():
     table = estimator_table([bare, run])
     assert list(table.columns) == list(ESTIMATOR_COLUMNS)
     assert len(table) == 3 and str(table["seed"].dtype) == "Int64"
+
+
+def test_one_seed_is_not_a_mean_over_seeds():
+    run = known_rollout([1.0], [1.0], [1.0], [1.0], [1.0, 1.0, 1.0])
+    (line,) = estimator_lines(estimator_table([run]))
+    assert line.startswith("known: the estimate supplies ")
+    assert "mean over" not in line

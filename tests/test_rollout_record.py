@@ -246,3 +246,14 @@ def test_replay_applies_the_logged_torques_the_disturbance_and_the_helper(physic
     run.qvel = None
     with pytest.raises(ValueError, match="rollout 'pid' has no qvel or trunk torque to replay"):
         replay_inputs(physics, run)
+
+
+def test_the_default_bound_is_30_degrees(physics):
+    # A jump of 29.5 deg at tick 5 is within the default bound, one of 30.5 deg past it.
+    physics.reset_to_keyframe("seated")
+    q = np.array(physics.data.qpos[physics.qpos_index[0]])
+    trunk = float(physics.data.qpos[physics.trunk_qpos_index])
+    for jump_deg, diverged in ((29.5, False), (30.5, True)):
+        reference = constant_reference(q, duration_s=0.02, trunk_rad=trunk)
+        reference.q[5:, 0] += np.deg2rad(jump_deg)
+        assert simulate(physics, JointPD(), reference).diverged is diverged

@@ -96,7 +96,9 @@ def test_prepare_results_names_a_missing_column():
         with pytest.raises(ReportInputError, match=rf"results\.csv: missing column '{column}'"):
             study.prepare_results(frame.drop(columns=[column]))
     text = frame.astype({"failed": str, "diverged": str, "rmse_deg": str})
+    text.loc[0, "rmse_deg"] = "–"  # a cell a reader cannot parse: no RMSE
     prepared = study.prepare_results(text)
+    assert np.isnan(prepared.loc[0, "rmse_deg"]) and prepared.loc[1, "rmse_deg"] == 0.1
     assert prepared["failed"].dtype == bool and prepared["diverged"].dtype == bool
     assert prepared["rmse_deg"].dtype == float and prepared["torque_step_nm"].dtype == float
 
@@ -145,6 +147,7 @@ def test_failure_magnitude_is_the_smallest_that_failed():
         run_rows("lqr", "hip_10", "s1", [0.1] * 3, magnitude_nm=10.0, **ladder),
         run_rows("lqr", "hip_40", "s1", [0.1] * 3, magnitude_nm=40.0, **ladder),
         run_rows("pid", "none", "s1", [9.0] * 3, magnitude_nm=0.0, disturbed_joint=None),
+        run_rows("pid", "none", "s2", [9.0] * 3, magnitude_nm=0.0, disturbed_joint=""),
     ]
     magnitudes = study.failure_magnitudes(results_of(runs))
     assert magnitudes.to_dict("records")[0] == {
