@@ -306,6 +306,18 @@ def test_the_upper_body_at_its_boundaries():
     assert ok.length_m == pytest.approx(0.5) and ok.mass_kg == 9.0
 
 
+def test_the_upper_body_inertia_and_centre_at_their_boundaries():
+    # One part at the HAT's centre of mass (no parallel-axis term): the upper body's
+    # inertia is the HAT's less the part's, exactly; its centre stays at 0.5.
+    hat = Segment(10.0, 1.0, 0.5, 1.0)
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(NO_INERTIA)}$"):
+        upper_body(hat, [(Segment(1.0, 0.2, 0.5, 1.0), 0.5)])  # inertia exactly 0
+    half = upper_body(hat, [(Segment(1.0, 0.2, 0.5, 0.5), 0.5)])
+    assert half.transverse_inertia_kgm2 == 0.5 and half.com_from_proximal_m == 0.3
+    with pytest.raises(PlantConfigError, match=rf"^{re.escape(NO_INERTIA)}$"):
+        upper_body(hat, [(Segment(1.0, 0.5, 0.5, 0.5), 0.5)])  # centre at the lumbar joint
+
+
 def test_pelvis_heavier_or_longer_than_the_hat_is_refused(segments_cfg):
     with pytest.raises(PlantConfigError, match=rf"^{re.escape(LIGHTER)}$"):
         human_segments(_segments(segments_cfg, pelvis__mass_fraction=0.6), HUMAN_KG, HEIGHT_M)
@@ -355,6 +367,8 @@ def test_population_is_reproducible_from_its_seed():
         ("size", 0, r"where\.size: must be at least 1, got 0"),
         ("log_height_sd", 0.0, r"where\.log_height_sd: must be positive"),
         ("log_mass_sd", -0.1, r"where\.log_mass_sd: must be positive"),
+        ("log_mass_sd", 0.0, r"where\.log_mass_sd: must be positive, got 0\.0"),
+        ("log_height_sd", -0.1, r"where\.log_height_sd: must be positive, got -0\.1"),
         ("log_correlation", 1.0, r"where\.log_correlation: must lie in \(-1, 1\)"),
         ("log_correlation", -1.0, r"where\.log_correlation: must lie in \(-1, 1\)"),
     ],
@@ -362,6 +376,11 @@ def test_population_is_reproducible_from_its_seed():
 def test_bad_population_is_refused(key, value, message):
     with pytest.raises(PopulationConfigError, match=message):
         sample_population({**NHANES, key: value}, where="where")
+
+
+def test_population_errors_name_the_config_key_by_default():
+    with pytest.raises(PopulationConfigError, match=r"^uncertainty\.population\.size: must be"):
+        sample_population({**NHANES, "size": 0})
 
 
 def test_population_size_one_and_extreme_correlation_are_accepted():

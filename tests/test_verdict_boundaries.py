@@ -271,5 +271,6 @@ def test_torque_step_on_a_known_signal():
 
 
 def test_torque_step_of_too_short_a_run_is_nan():
-    assert np.isnan(torque_step_nm(np.ones((2, 2, 3)))).all()
+    short = torque_step_nm(np.ones((2, 2, 3)))
+    assert short.shape == (3,) and np.isnan(short).all()
     assert torque_step_nm(np.ones((3, 2, 3))).tolist() == [0.0, 0.0, 0.0]
