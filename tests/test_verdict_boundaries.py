@@ -274,3 +274,11 @@ def test_torque_step_of_too_short_a_run_is_nan():
     short = torque_step_nm(np.ones((2, 2, 3)))
     assert short.shape == (3,) and np.isnan(short).all()
     assert torque_step_nm(np.ones((3, 2, 3))).tolist() == [0.0, 0.0, 0.0]
+
+
+def test_results_without_a_ladder_are_all_in_table11():
+    # No disturbance columns at all: every run is a level's, none the ladder's.
+    results = results_of([run_rows("pid", "none", f"s{i}", [0.1 * (i + 1)] * 3) for i in range(2)])
+    assert "disturbed_joint" not in results.columns
+    markdown, _ = study.table11(results)
+    assert "| friction | none | pid | 2 | 0.15 [0.125, 0.175] | 0.00 | 1 |" in markdown
