@@ -282,3 +282,18 @@ def test_results_without_a_ladder_are_all_in_table11():
     assert "disturbed_joint" not in results.columns
     markdown, _ = study.table11(results)
     assert "| friction | none | pid | 2 | 0.15 [0.125, 0.175] | 0.00 | 1 |" in markdown
+
+
+def test_no_ladder_runs_give_an_empty_table_with_its_columns():
+    no_ladder = dict(disturbed_joint=None, disturbed_sides=None, magnitude_nm=0.0)
+    results = results_of([run_rows("pid", "none", "s1", [0.1] * 3, **no_ladder)])
+    magnitudes = study.failure_magnitudes(results)
+    assert magnitudes.empty
+    assert list(magnitudes.columns) == [
+        "controller",
+        "disturbed_joint",
+        "disturbed_sides",
+        "failure_magnitude_nm",
+        "largest_run_nm",
+    ]
+    assert study.failure_table(results) == "No disturbance-to-failure runs.\n"
