@@ -232,14 +232,19 @@ def test_an_axis_with_a_missing_baseline_is_not_evaluated():
     assert math.isnan(verdict["holds"])
     assert (verdict["compared_smc"], verdict["compared_lqr"]) == (2, 1)
     assert (verdict["wins_smc"], verdict["wins_lqr"]) == (2, 1)
+    # The first baseline missing a level is as incomplete as the last.
+    partial = {"proposed": (0.1, 1.0), "lqr": (0.3, 1.0)}
+    verdict = study.axis_verdicts(_axis({"a": WIN, "b": partial}), RULE).iloc[0]
+    assert math.isnan(verdict["holds"]) and verdict["compared_lqr"] == 2
 
 
 def test_each_axis_has_its_own_verdict():
+    # In the order of the rows, not sorted: sensing first.
     won = _axis({"a": WIN})
     lost = _axis({"a": LOSE})
-    lost["axis"] = "sensing"
+    won["axis"] = "sensing"
     verdicts = study.axis_verdicts(pd.concat([won, lost], ignore_index=True), RULE)
-    assert verdicts["axis"].tolist() == ["friction", "sensing"]
+    assert verdicts["axis"].tolist() == ["sensing", "friction"]
     assert verdicts["holds"].tolist() == [True, False]
 
 
