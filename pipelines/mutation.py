@@ -376,6 +376,11 @@ def run_target(target: Target, children: int | None = None) -> float:
     core); returns the wall time in seconds."""
     work = prepare(target)
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    # One thread per mutant: a BLAS or OpenMP pool started in the stats process can hang
+    # in a forked child (seen as timeouts of the plant's tests).
+    env.update(
+        {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    )
     if target.plain_python:
         env["NUMBA_DISABLE_JIT"] = "1"
     names = [f"{_module_of(s)}.{f}__mutmut_*" for s in target.sources for f in target.functions]
