@@ -302,3 +302,12 @@ def test_no_ladder_runs_give_an_empty_table_with_its_columns():
         "largest_run_nm",
     ]
     assert study.failure_table(results) == "No disturbance-to-failure runs.\n"
+
+
+def test_an_unparsable_rmse_fails_its_run_and_no_runs_summarise_to_nothing():
+    rows = run_rows("pid", "none", "s01", [0.1, 0.1, 0.1]).astype({"rmse_deg": object})
+    rows.loc[:2, "rmse_deg"] = "–"  # the joints' RMSEs unreadable: none within the bound
+    frame = study.with_failure(rows, BOUND_DEG)
+    assert frame["failed"].all()
+    empty = study.level_summary(frame.iloc[:0])
+    assert empty.empty and list(empty.columns) == list(study.SUMMARY_COLUMNS)
