@@ -182,7 +182,7 @@ TARGETS += (
         "anthropometry",
         (
             "sts_repro/model/anthropometry.py",
-            "sts_repro/model/builder.py",
+            "sts_repro/model/bodies.py",
             "sts_repro/model/population.py",
         ),
         # The soles' test: the feet's geoms place the support polygon.
@@ -190,7 +190,7 @@ TARGETS += (
             "tests/test_anthropometry_inertia.py",
             "tests/test_physics_invariants.py::test_the_soles_by_hand",
         ),
-        # The builder's inertials only (its geometry is the plant tests'): the functions
+        # The bodies' inertials only (their geometry is the plant tests'): the functions
         # that place a segment's mass and inertia, less their geoms' drawing attributes.
         functions=(
             "x_human_segments",
