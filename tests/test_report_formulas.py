@@ -299,3 +299,25 @@ def test_one_seed_is_not_a_mean_over_seeds():
     (line,) = estimator_lines(estimator_table([run]))
     assert line.startswith("known: the estimate supplies ")
     assert "mean over" not in line
+
+
+def test_the_floor_ignores_the_seat_and_the_weld(physics):
+    # Pressed into the seat (its contacts active), the floor is still the tree's inverse
+    # dynamics without constraints: at rest, the bias force less the passive one.
+    q = np.deg2rad([67.2, 96.0, 18.0])
+    n = 2
+    zero = np.zeros((n, 3))
+    reference = Reference(
+        np.arange(n) * 1e-3, np.tile(q, (n, 1)), zero, zero, np.zeros(n, dtype=int),
+        np.full(n, np.deg2rad(24.4)), zero[:, 0], zero[:, 0],
+    )  # fmt: skip
+    torque = required_torque(physics, reference)
+    model = physics.model.ptr
+    data = mujoco.MjData(model)
+    qpos, qvel, _ = physics.reference_states(reference)
+    data.qpos[:], data.qvel[:] = qpos[0], qvel[0]
+    mujoco.mj_forward(model, data)
+    assert data.ncon > 0  # the thighs press on the seat
+    force = data.qfrc_bias - data.qfrc_passive
+    dof = np.asarray(physics.dof_index)
+    np.testing.assert_allclose(torque[0], 0.5 * force[dof].sum(axis=0), rtol=1e-7, atol=1e-7)
