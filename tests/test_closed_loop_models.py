@@ -238,6 +238,8 @@ def test_a_delay_is_whole_ticks():
     assert _whole_ticks(3.0, 1e-3, "actuation.delay_ms") == 3
     assert _whole_ticks(0.0, 1e-3, "actuation.delay_ms") == 0
     assert _whole_ticks(4.0, 2e-3, "x") == 2
+    # Within a millionth of a tick of whole: a rounding error, not a fraction.
+    assert _whole_ticks(1e-6, 1e-3, "x") == 0
     with pytest.raises(
         PlantConfigError, match=r"^actuation\.delay_ms=2\.5 ms is not a whole number of 1 ms ticks$"
     ):
