@@ -105,7 +105,7 @@ def test_every_nth_sample_of_a_reference(model):
     qpos = symmetric_qpos(model, 30.0, 40.0, 5.0)
     n = 21  # the last sample is one: samples 0, 10 and 20
     zeros = np.zeros((n, model.nv))
-    t = np.arange(n) * 2e-3
+    t = 1.0 + np.arange(n) * 2e-3
     cop = reference_centre_of_pressure(model, t, np.tile(qpos, (n, 1)), zeros, zeros, every=10)
     np.testing.assert_array_equal(cop.t, t[[0, 10, 20]])
     assert cop.dt_s == pytest.approx(0.02, rel=1e-12)
@@ -120,22 +120,23 @@ def test_a_recorded_run_held_still_is_pushed_at_its_centre_of_mass(model):
     data.qpos[:] = qpos
     mujoco.mj_forward(model, data)
     bias = data.qfrc_bias.copy()
-    n = 31
-    t = np.arange(n) * 1e-3
-    ctrl = np.zeros((n, model.nu))
-    ctrl[0] = 500.0
+    n = 22  # samples 0, 10 and 20 (the last tick has no control after it)
+    t = 1.0 + np.arange(n) * 1e-3
+    ctrl = np.full((n, model.nu), 500.0)
+    ctrl[[1, 11, 21]] = 0.0  # the controls over the sampled ticks
     cop = rollout_centre_of_pressure(
-        model, t, np.tile(qpos, (n, 1)), np.zeros((n, model.nv)), ctrl, lambda k: bias, every=10
+        model, t, np.tile(qpos, (n, 1)), np.zeros((n, model.nv)), ctrl, lambda k: bias
     )
     np.testing.assert_array_equal(cop.t, t[[0, 10, 20]])
     assert cop.dt_s == pytest.approx(0.01, rel=1e-12)
+    assert cop.support == SupportPolygon.of(model)
     com = centre_of_mass(model, qpos)
     np.testing.assert_allclose(cop.fz, weight_n(model), rtol=1e-6)
     np.testing.assert_allclose(cop.x, com[0], atol=1e-6)
     np.testing.assert_allclose(cop.y, com[1], atol=1e-6)
     # The applied force of the tick counts: without it the body falls and the force drops.
     falling = rollout_centre_of_pressure(
-        model, t, np.tile(qpos, (n, 1)), np.zeros((n, model.nv)), np.zeros((n, model.nu)),
+        model, t, np.tile(qpos, (n, 1)), np.zeros((n, model.nv)), np.zeros_like(ctrl),
         lambda k: np.zeros(model.nv),
     )  # fmt: skip
     assert not np.allclose(falling.fz, weight_n(model), rtol=1e-3)
@@ -199,3 +200,26 @@ def test_time_off_the_soles_and_after():
     assert np.isnan(never.max_distance_outside_m)
     inside = CentreOfPressure(t[:1], x[:1], y[:1], fz[:1], SOLES, 0.01)
     assert inside.max_distance_outside_m == 0.0 and inside.seconds_outside == 0.0
+
+
+def test_an_asymmetric_body_and_a_light_push(model):
+    # One hip rotated: the centre of mass leaves the midline, and the ground pushes under
+    # it in y too. Under a gravity of 0.01 m/s^2 the push is 0.75 N, still a push.
+    qpos = symmetric_qpos(model, 40.0, 60.0, 10.0)
+    qpos[model.joint("hip_rotation_l").qposadr[0]] = 0.3
+    zeros = np.zeros((2, model.nv))
+    t = np.array([0.0, 1e-3])
+    cop = reference_centre_of_pressure(model, t, np.tile(qpos, (2, 1)), zeros, zeros)
+    com = centre_of_mass(model, qpos)
+    assert abs(com[1]) > 0.01
+    np.testing.assert_allclose(cop.x, com[0], atol=1e-9)
+    np.testing.assert_allclose(cop.y, com[1], atol=1e-9)
+    assert cop.support == SupportPolygon.of(model)
+    gravity = model.opt.gravity.copy()
+    model.opt.gravity[:] = [0.0, 0.0, -0.01]
+    try:
+        light = reference_centre_of_pressure(model, t, np.tile(qpos, (2, 1)), zeros, zeros)
+    finally:
+        model.opt.gravity[:] = gravity
+    np.testing.assert_allclose(light.fz, 0.01 * model.body_mass.sum(), rtol=1e-9)
+    np.testing.assert_allclose(light.x, com[0], atol=1e-9)
