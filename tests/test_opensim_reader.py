@@ -25,6 +25,7 @@ NODE = {
     "arms": "along_torso",
     "seated": "recorded",
     "seated_release_fraction": 0.2,
+    "rise": 2,
     "window": {"start_s": 0.1, "end_s": None},
     "detect": {"onset_speed_deg_s": 5.0, "upright_knee_deg": 15.0, "upright_hip_deg": 25.0},
 }
@@ -43,6 +44,7 @@ def test_settings_from_the_config_node():
         arms="along_torso",
         seated="recorded",
         seated_release_fraction=0.2,
+        rise="2",
     )
     assert str(settings.path) == "recordings/sts.mot"
     assert isinstance(settings.seated_release_fraction, float)
@@ -53,6 +55,7 @@ def test_the_defaults():
     assert (settings.side, settings.in_degrees, settings.signs) == ("right", None, (1.0,) * 3)
     assert (settings.start_s, settings.end_s, settings.arms) == (None, None, "recorded")
     assert (settings.seated, settings.seated_release_fraction) == ("hold", 0.1)
+    assert settings.rise == "auto"
     assert settings.detection == RiseDetection(10.0, 20.0, 20.0)
 
 
