@@ -174,6 +174,149 @@ TARGETS: tuple[Target, ...] = (
     ),
 )
 
+# The targets of the plant, the references, the study and the report's formulas: each
+# with the tests that check it against something independent (a hand computation, a
+# published formula, a physical invariant, planted data).
+TARGETS += (
+    Target(
+        "anthropometry",
+        (
+            "sts_repro/model/anthropometry.py",
+            "sts_repro/model/bodies.py",
+            "sts_repro/model/population.py",
+        ),
+        # The soles' test: the feet's geoms place the support polygon.
+        (
+            "tests/test_anthropometry_inertia.py",
+            "tests/test_physics_invariants.py::test_the_soles_by_hand",
+        ),
+        # The bodies' inertials only (their geometry is the plant tests'): the functions
+        # that place a segment's mass and inertia, less their geoms' drawing attributes.
+        functions=(
+            "x_human_segments",
+            "x__positive",
+            "x_forearm_and_hand",
+            "x_hat_parts",
+            "x_upper_body",
+            "x__segment_inertial",
+            "x__foot",
+            "xǁSubjectǁplant_overrides",
+            "x__check",
+            "x_sample_population",
+            "x_perturb_segments",
+        ),
+        skip=r"rgba=|contype=|conaffinity=|size=\[|name=f|type=\"|mass=0,",
+    ),
+    Target("ground", ("sts_repro/ground.py",), ("tests/test_physics_invariants.py",)),
+    Target(
+        "rollout",
+        ("sts_repro/evaluation/rollout.py",),
+        ("tests/test_rollout_record.py", "tests/test_estimator.py", "-m", "not slow"),
+        # The record and its replay; the replay's centre of pressure is ground's target.
+        functions=(
+            "xǁEstimateRecordǁ*",
+            "x_estimate_record",
+            "xǁRolloutǁ*",
+            "x_simulate",
+            "x_replay_inputs",
+        ),
+    ),
+    Target(
+        "env_reward",
+        ("sts_repro/rl/env.py",),
+        ("tests/test_env_reward.py",),
+        # Eq. 25's observation and Eq. 30's reward; the episode loop is test_rl_env.py's.
+        functions=(
+            "x_tracking_signals",
+            "x__observation_from",
+            "x__reward_from",
+            "x_reward_terms",
+            "x_agent_observation",
+            "x_agent_reward",
+        ),
+        isolation="forkserver",
+    ),
+    Target(
+        "closed_loop_models",
+        (
+            "sts_repro/task/sensing.py",
+            "sts_repro/task/actuation.py",
+            "sts_repro/task/human.py",
+            "sts_repro/task/levels.py",
+            "sts_repro/task/tick.py",
+        ),
+        # The models tick by tick; the divergence runs are the target below's.
+        ("tests/test_closed_loop_models.py", "-k", "not diverge"),
+        plain_python=True,
+    ),
+    Target(
+        "divergence",
+        ("sts_repro/task/closed_loop.py",),
+        ("tests/test_closed_loop_models.py", "-k", "diverge"),
+        functions=("xǁClosedLoopǁ_run_ticks",),
+        # The check: its period, its bound and where it stops the run.
+        lines=r"check_every|max_reduce|bound|self\.diverged|return k",
+    ),
+    Target(
+        "reference",
+        (
+            "sts_repro/reference/processing.py",
+            "sts_repro/reference/phases.py",
+            "sts_repro/reference/opensim.py",
+        ),
+        (
+            "tests/test_reference_signals.py",
+            "tests/test_reference_opensim.py",
+            "tests/test_opensim_reader.py",
+        ),
+        # The numbers and the rules, not the wording of the errors (the bad-input tests
+        # match their messages): a line that only builds a message is left alone.
+        skip=r"""ReferenceDataError\(f?"|^\s*f?"[^"]*"\)?$""",
+    ),
+    Target(
+        "uncertainty",
+        ("sts_repro/report/uncertainty.py", "sts_repro/stages/uncertainty.py"),
+        ("tests/test_verdict_boundaries.py",),
+        # The verdict and the metrics it uses; the tables' and figures' drawing and the
+        # stage's cells and overrides are the study tests' (tests/test_uncertainty_study.py).
+        functions=(
+            "x_with_failure",
+            "x_prepare_results",
+            "x_level_summary",
+            "x__ladder",
+            "x_failure_magnitudes",
+            "x_beats",
+            "x_axis_verdicts",
+            "x_torque_step_nm",
+        ),
+    ),
+    Target(
+        "report_formulas",
+        (
+            "sts_repro/report/stiffness.py",
+            "sts_repro/report/torque_floor.py",
+            "sts_repro/report/estimator.py",
+        ),
+        ("tests/test_report_formulas.py", "tests/test_estimator.py", "-m", "not slow"),
+        # The formulas and the tables they fill, not the estimator's figure.
+        functions=(
+            "x_implied_stiffness",
+            "x_stiffness_table",
+            "x_stiffness_markdown",
+            "xǁTorqueFloorǁrows",
+            "x_required_torque",
+            "x_torque_floor",
+            "x_after_seat_off",
+            "x_estimator_metrics",
+            "x_estimator_table",
+            "x_estimator_lines",
+        ),
+        # The numbers, not the wording: the lines that are only text (the table's header,
+        # the note, the sentences' f-strings) are left alone.
+        skip=r"""^\s*\+?\s*f?"[^"]*"?,?$|^\s*\+ f"|^\s*f"|^\s*"[^"]*"$""",
+    ),
+)
+
 NJIT_LINE = re.compile(r"^\s*@numba\.njit\b.*\n", re.MULTILINE)
 SECTION = re.compile(r"^\[tool\.mutmut\]\n(?:(?!\[).*\n)*", re.MULTILINE)
 
@@ -228,16 +371,22 @@ def prepare(target: Target) -> Path:
     return work
 
 
-def run_target(target: Target) -> float:
-    """Run mutmut on ``target``; returns the wall time in seconds."""
+def run_target(target: Target, children: int | None = None) -> float:
+    """Run mutmut on ``target`` with ``children`` mutants at a time (default: one per
+    core); returns the wall time in seconds."""
     work = prepare(target)
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    # One thread per mutant: a BLAS or OpenMP pool started in the stats process can hang
+    # in a forked child (seen as timeouts of the plant's tests).
+    env.update(
+        {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    )
     if target.plain_python:
         env["NUMBA_DISABLE_JIT"] = "1"
     names = [f"{_module_of(s)}.{f}__mutmut_*" for s in target.sources for f in target.functions]
     mutmut = str(Path(sys.executable).with_name("mutmut"))
     # One mutant per core: each child runs its few test files in one process.
-    children = str(os.cpu_count() or 1)
+    children = str(children or os.cpu_count() or 1)
     command = ["nice", "-n", "10", mutmut, "run", "--max-children", children, *names]
     started = time.perf_counter()
     with open(work / "mutmut.log", "w") as log:
@@ -361,6 +510,9 @@ def main(argv: list[str]) -> int:
     parser.add_argument(
         "--summary-only", action="store_true", help="rewrite summary.md from the last runs"
     )
+    parser.add_argument(
+        "--max-children", type=int, default=None, help="mutants at a time (default: the cores)"
+    )
     args = parser.parse_args(argv)
     known = {t.name: t for t in TARGETS}
     unknown = [name for name in args.targets if name not in known]
@@ -374,7 +526,7 @@ def main(argv: list[str]) -> int:
         started = time.perf_counter()
         # A bar over the targets (disable=None: none when stdout is not a terminal).
         for target in tqdm(targets, desc="mutation", unit="target", disable=None):
-            walls[target.name] = run_target(target)
+            walls[target.name] = run_target(target, args.max_children)
             write_text(walls_path, json.dumps(walls, indent=2) + "\n")
         print(f"[mutation] wall time {time.perf_counter() - started:.0f} s", flush=True)
     done = tuple(t for t in TARGETS if (OUT_DIR / t.name / "mutants").exists())
