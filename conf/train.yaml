@@ -1,6 +1,6 @@
 # Primary config of the train stage: `make train` (= `python -m pipelines.train`) trains
 # every seed of the proposed controller (controllers.proposed.scheduler.seeds) in one
-# process, as one TD3 agent group on two torch threads. Examples:
+# process, as one TD3 agent group on one or two torch threads, whichever is faster. Examples:
 #   make train ARGS="td3.exploration.sigma=0.2"      # a TD3 hyperparameter, all seeds
 #   make train ARGS="controllers.proposed.scheduler.seeds=[0,1,2,3,4]"   # the seed list of train, evaluate and sweep
 #   python -m pipelines.train train.episodes=5
@@ -41,7 +41,7 @@ train:
   checkpoint_every: 5         # episodes between checkpoints (and at the end)
   resume: true                # continue from <out_dir>/checkpoint.pt when it exists
   average_window: 5           # average_reward window (MATLAB ScoreAveragingWindowLength default)
-  torch_threads: 2            # both cores of this machine for the one process
+  torch_threads: [1, 2]       # the run takes the faster, timing its own steps every 1000 (sts_repro/rl/thread_governor.py); [2]: always both cores
   log_every_episodes: 10      # one log line per this many episodes of all seeds together (and after the last)
   recording_name: train       # <paths.rerun_dir>/train_seed_<k>.rrd per seed (logging.enabled)
 

@@ -38,7 +38,7 @@ def train_command(artifacts, out_dir):
         "train.checkpoint_every=1",
         "td3.batch_size=8",
         "td3.learning_starts=8",
-        "train.torch_threads=1",  # the 2 cores are shared with other work
+        "train.torch_threads=[1]",  # the 2 cores are shared with other work
         "logging.enabled=false",
         "hydra.verbose=sts_repro.rl.seed_group",  # its per-seed episode lines, at DEBUG
     ]

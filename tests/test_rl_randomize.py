@@ -27,7 +27,7 @@ def population_cfg(reference_path, out_dir, *overrides):  # noqa: F811
         f"train.out_dir={out_dir}",
         "controllers.proposed_population.scheduler.seeds=[0]",
         "train.population.size=3",
-        "train.torch_threads=1",
+        "train.torch_threads=[1]",
         "env.duration_s=0.2",  # 10 agent steps per episode
         "train.episodes=4",
         "train.checkpoint_every=2",

@@ -53,7 +53,7 @@ def group_cfg(reference_path, out_dir, seeds, *overrides):
                 f"train.reference_path={reference_path}",
                 f"train.out_dir={out_dir}",
                 f"train.seeds={list(seeds)}",
-                "train.torch_threads=1",
+                "train.torch_threads=[1]",
                 "env.duration_s=0.4",  # 20 agent steps per episode
                 "train.episodes=2",
                 "td3.batch_size=16",

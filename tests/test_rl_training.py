@@ -53,7 +53,7 @@ def tiny_cfg(reference_path, out_dir, *overrides):
                 f"train.reference_path={reference_path}",
                 f"train.out_dir={out_dir}",
                 "train.seeds=[0]",
-                "train.torch_threads=1",
+                "train.torch_threads=[1]",
                 "env.duration_s=0.4",  # 20 agent steps per episode
                 "train.episodes=2",
                 "train.checkpoint_every=1",
@@ -298,7 +298,7 @@ def test_train_config_trains_the_proposed_controllers_seeds_in_one_process():
     assert list(five.train.seeds) == [0, 1, 2]
     assert cfg.hydra.sweeper.params is None  # no multirun over seeds: one process
     assert "joblib" in cfg.hydra.launcher._target_.lower()  # still there for grids of configs
-    assert cfg.train.torch_threads == 2
+    assert list(cfg.train.torch_threads) == [1, 2]
     assert cfg.train.episodes == 100 and cfg.td3.batch_size == 256
 
 

@@ -327,7 +327,8 @@ def training_targets(
     for another number of seeds or not the paper's :data:`PAPER_EPISODES`), and
     ``floor_minutes``: the run's number of updates of :class:`PlainBatchedTD3` of the
     group's size at this benchmark's speed (``update``, :func:`bench_update`'s result, at
-    the run's torch threads) plus the run's env stepping: the same maths with no framework
+    the thread count most of its steps ran at, :func:`main_thread_count`) plus the run's
+    env stepping: the same maths with no framework
     around it (``None`` when the benchmark did not time that size). The machine's speed
     drifts between hours, so the floor is a reading of the benchmark's hour, not of the
     run's.
@@ -349,7 +350,7 @@ def training_targets(
         paper_budget = run.get("episodes") == PAPER_EPISODES
         target = TRAINING_MINUTES_TARGET.get(k) if paper_budget else None
         cpu = run.get("cpu_utilisation")
-        plain_ms = plain.get((int(run.get("torch_threads") or 0), k))
+        plain_ms = plain.get((main_thread_count(run), k))
         env_s = (run.get("timing_s") or {}).get("env_s")
         floor = None
         if plain_ms is not None and env_s is not None and run.get("updates") is not None:
@@ -371,6 +372,17 @@ def training_targets(
             }
         )
     return rows
+
+
+def main_thread_count(run: Mapping[str, Any]) -> int:
+    """The torch thread count most of a run's updating steps ran at (its summary's
+    ``steps_at_torch_threads``; a summary of fixed threads: its ``torch_threads``; 0:
+    unknown)."""
+    steps = run.get("steps_at_torch_threads")
+    if steps:
+        return int(max(steps, key=steps.get))
+    threads = run.get("torch_threads")
+    return int(threads) if isinstance(threads, int) else 0
 
 
 def bench_env(env: SitToStandGainEnv, episodes: int = 1, seed: int = 0) -> dict[str, float]:

@@ -35,7 +35,7 @@ class TrainConfig:
     checkpoint_every: int
     resume: bool
     average_window: int
-    torch_threads: int
+    torch_threads: list[int]  # the counts the run chooses among (rl/thread_governor.py)
     log_every_episodes: int  # one log line per this many episodes of all seeds
     # each seed's recording: <paths.rerun_dir>/<recording_name>_seed_<k>.rrd, one name per
     # stage so that train_population does not overwrite the paper's training's

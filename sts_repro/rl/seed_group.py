@@ -31,6 +31,7 @@ from sts_repro.rl.checkpoint import (
 from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, make_gain_env
 from sts_repro.rl.randomize import subject_sampled_env
 from sts_repro.rl.replay import SeedGroupReplay
+from sts_repro.rl.thread_governor import ThreadGovernor
 from sts_repro.rl.train_settings import TrainSettings, UpdateSettings
 
 CURVE_COLUMNS = ("episode", "joint", "reward", "average_reward")
@@ -42,13 +43,15 @@ logger = logging.getLogger(__name__)
 @dataclass
 class TrainedSeed:
     """One seed's result, what the stage writes: its record, its actor (``policy.pt``),
-    the exploration std it ended with and the seeds it trained beside."""
+    the exploration std it ended with, the seeds it trained beside and, of this process's
+    agent steps that updated, how many ran at each torch thread count."""
 
     seed: int
     progress: TrainingProgress
     actor_state: dict[str, torch.Tensor]
     final_noise_std: float
     group: tuple[int, ...]
+    steps_at_threads: dict[int, int]
 
 
 def resumable_states(
@@ -143,6 +146,7 @@ class SeedGroup:
                 progress.load_state_dict(state["progress"])
         self.finished: dict[int, TrainedSeed] = {}
         self.clock: GroupClock  # started by start_episodes
+        self.threads: ThreadGovernor  # likewise
 
     @property
     def n_seeds(self) -> int:
@@ -163,9 +167,11 @@ class SeedGroup:
 
     def start_episodes(self) -> np.ndarray:
         """Reset every seed's env, replay the steps of its episode in progress (if any) and
-        start the group's clock; the observations ``(n_seeds, n_agents, obs_dim)``."""
+        start the group's clock and its torch thread governor; the observations
+        ``(n_seeds, n_agents, obs_dim)``."""
         obs = np.stack([self._start_episode(i) for i in range(self.n_seeds)])
         self.clock = GroupClock(self.progress)
+        self.threads = ThreadGovernor(self.settings.torch_threads)
         return obs
 
     def _start_episode(self, i: int) -> np.ndarray:
@@ -216,6 +222,7 @@ class SeedGroup:
             self.agents.actor_state_dict(i),
             float(self.agents.noise.sigma),
             self.seeds,
+            dict(self.threads.steps_at),
         )
         states[self.seeds[i]] = self.seed_state(i)
 

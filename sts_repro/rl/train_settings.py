@@ -24,7 +24,9 @@ class TrainSettings:
     resume : continue from ``checkpoint.pt`` when it exists.
     average_window : episodes in the ``average_reward`` moving mean (MATLAB's
         ``ScoreAveragingWindowLength``, default 5).
-    torch_threads : ``torch.set_num_threads`` for the run.
+    torch_threads : the torch thread counts the run chooses among while it trains, from
+        the time of its own agent steps (:mod:`sts_repro.rl.thread_governor`); one count:
+        that count throughout.
     out_dir : the checkpoint goes here, each seed's artifacts to ``seed_<k>/``.
     max_episode_steps : optional cap on agent steps per episode (``None``: the whole
         reference; 500 for 10 s).
@@ -37,7 +39,7 @@ class TrainSettings:
     checkpoint_every: int
     resume: bool
     average_window: int
-    torch_threads: int
+    torch_threads: tuple[int, ...]
     out_dir: Path
     max_episode_steps: int | None
     log_every_episodes: int
@@ -53,7 +55,7 @@ class TrainSettings:
             checkpoint_every=node["checkpoint_every"],
             resume=node["resume"],
             average_window=node["average_window"],
-            torch_threads=node["torch_threads"],
+            torch_threads=tuple(node["torch_threads"]),
             out_dir=Path(node["out_dir"]),
             max_episode_steps=node["max_episode_steps"],
             log_every_episodes=node["log_every_episodes"],
@@ -64,11 +66,13 @@ class TrainSettings:
             "episodes",
             "checkpoint_every",
             "average_window",
-            "torch_threads",
             "log_every_episodes",
         ):
             if getattr(settings, name) < 1:
                 raise TrainingError(f"train.{name}={getattr(settings, name)} must be >= 1")
+        threads = list(settings.torch_threads)
+        if not threads or min(threads) < 1 or len(set(threads)) != len(threads):
+            raise TrainingError(f"train.torch_threads={threads}: need distinct counts >= 1")
         return settings
 
     def seed_dir(self, seed: int) -> Path:

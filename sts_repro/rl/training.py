@@ -49,6 +49,11 @@ episode's stored actions (the episodes are deterministic). A seed's state writte
 another config or by other code is not resumed: that seed starts afresh. The stage's
 artifacts (policy, curve, Fig. 14, recording) are written by :mod:`sts_repro.stages.train`.
 
+**Threads.** After every agent step that updated, the group's
+:class:`~sts_repro.rl.thread_governor.ThreadGovernor` counts it and, from timed blocks of
+these steps, sets torch's thread count to the faster of ``train.torch_threads`` (two on an
+idle 2-core machine, one beside a busy core); the count never changes the numbers.
+
 **Bookkeeping** (each seed's record and result, the resumable seeds and their groups, the
 clock, the progress bar and log lines, the curve) is :mod:`sts_repro.rl.seed_group`; the
 settings the loop reads are :mod:`sts_repro.rl.train_settings`.
@@ -166,6 +171,8 @@ def run_group(
         t3 = clock()
         loss_q, loss_a = td3_updates(agents, replay, update, samplers)
         t4 = clock()
+        if loss_q is not None:  # the thread count is chosen from the steps that update
+            group.threads.step()
         timing["act_s"] += t1 - t0
         timing["env_s"] += t2 - t1
         timing["buffer_s"] += t3 - t2

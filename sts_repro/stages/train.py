@@ -77,8 +77,7 @@ def _train_and_write(cfg: Mapping[str, Any]) -> dict[str, Any]:
     settings = TrainSettings.from_config(cfg)
     subjects = population_subjects(cfg)
     nominal_env = make_gain_env(cfg)  # for the reward shares; checks the reference first
-    previous_threads = torch.get_num_threads()
-    torch.set_num_threads(settings.torch_threads)
+    previous_threads = torch.get_num_threads()  # the loop's governor sets its own
     try:
         trained = train(cfg, settings, subjects)
     finally:
@@ -161,7 +160,9 @@ def training_summary(trained: TrainedSeed, settings: TrainSettings) -> dict[str,
     group at once): ``wall_time_s`` and ``cpu_time_s`` of the training loop,
     ``cpu_utilisation`` their ratio (2.0 = both cores of a 2-core machine busy, OpenMP
     threads waiting for work included), ``ms_per_update`` one update of the whole group,
-    ``ms_per_seed_update`` that over the group's seeds."""
+    ``ms_per_seed_update`` that over the group's seeds; ``torch_threads`` the counts the
+    run chose among and ``steps_at_torch_threads`` how many updating agent steps ran at
+    each (:mod:`sts_repro.rl.thread_governor`)."""
     progress = trained.progress
     steps, n_updates, timing = progress.step_log.n, progress.n_updates, progress.timing_s
     group_updates_ms = 1e3 * timing["update_s"] / n_updates if n_updates else None
@@ -181,7 +182,9 @@ def training_summary(trained: TrainedSeed, settings: TrainSettings) -> dict[str,
         "ms_per_seed_update": None
         if group_updates_ms is None
         else group_updates_ms / len(trained.group),
-        "torch_threads": settings.torch_threads,
+        "torch_threads": list(settings.torch_threads),
+        # Of this process's agent steps that updated (a resumed run's earlier ones not).
+        "steps_at_torch_threads": {str(n): k for n, k in sorted(trained.steps_at_threads.items())},
         "final_noise_std": trained.final_noise_std,
     }
 
