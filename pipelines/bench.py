@@ -6,13 +6,18 @@ composed here with the same plant, paths and episode overrides.
 """
 
 import logging
+import os
 
-import hydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+# As pipelines/train.py, before torch is imported: the co-load probe trains as the train
+# stage does, and the update benchmark's two threads are the training's.
+os.environ.setdefault("OMP_WAIT_POLICY", "ACTIVE")
 
-from pipelines._stage import run_stage
-from sts_repro.bench import run
+import hydra  # noqa: E402
+from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+from pipelines._stage import run_stage  # noqa: E402
+from sts_repro.bench import run  # noqa: E402
 
 _SHARED = ("plant", "paths", "episode")
 

@@ -1,5 +1,6 @@
 """`make train`: the TD3 gain scheduler of every seed, trained in one process as one agent
-group (``train.seeds``, the proposed controller's seeds; two torch threads).
+group (``train.seeds``, the proposed controller's seeds; on one or two torch threads,
+whichever its own timed steps find faster).
 
     python -m pipelines.train                       # the seeds of conf/controller/proposed.yaml
     python -m pipelines.train train.episodes=5
@@ -14,11 +15,12 @@ import os
 from pipelines._stage import run_stage
 
 # torch's second OpenMP thread keeps spinning between parallel regions; set before torch
-# is imported. By default libgomp spins about 0.3 ms and then sleeps, so it slept through
+# is imported. By default libgomp spins a short while and then sleeps, so it slept through
 # every env step (1-3 ms) and each parallel region of the next update waited for it to
-# wake: 15.8 against 11.7 ms per 3-seed update on an idle machine. When other processes
-# hold the cores, two threads are slower than one under every policy tried (1.2-20x):
-# use train.torch_threads=1 there (1 and 2 threads agreed bit for bit over 45 updates).
+# wake: 15.8 against 11.7 ms per 3-seed update on an idle machine. Beside another busy
+# process two threads are several times slower than one under every policy tried: the run
+# then trains on one (train.torch_threads=[1, 2], sts_repro/rl/thread_governor.py, which
+# also ends the spinning worker), with the same numbers bit for bit.
 os.environ.setdefault("OMP_WAIT_POLICY", "ACTIVE")
 
 import logging  # noqa: E402

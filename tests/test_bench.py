@@ -4,13 +4,15 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 from hydra import compose, initialize_config_dir
 
 from sts_repro.artifacts import write_json
 from sts_repro.bench import run
-from sts_repro.bench.markdown import _training_target_lines
+from sts_repro.bench.co_load import busy_core
+from sts_repro.bench.markdown import _training_target_lines, render_markdown
 from sts_repro.bench.td3 import training_targets
 
 from .conftest import CONF_DIR
@@ -29,6 +31,7 @@ TINY_BENCH = [
     "bench.td3_updates=4",
     "bench.td3_threads=[1]",
     "bench.td3_seeds=[2]",
+    "bench.co_load_updates=3",
 ]
 TINY_TD3 = [
     "env.duration_s=0.1",
@@ -103,6 +106,7 @@ def test_bench_json_has_every_section(bench_json):
         "raw",
         "closed_loop",
         "td3",
+        "co_load",
         "td3_last_training",
         "td3_training_targets",
         "stages",
@@ -251,3 +255,49 @@ def test_records_of_earlier_runs(bench_json):
     assert stages["timing_json"] == [
         {"file": "reference/timing.json", "stage": "reference", "wall_time_s": 4.0}
     ]
+
+
+def test_co_load_runs_the_thread_choice_and_each_count_idle_and_beside_a_busy_core(bench_json):
+    co = bench_json["co_load"]
+    assert co["updates"] == 3 and co["seeds"] == bench_json_train_seeds()
+    rows = co["rows"]
+    assert [r["torch_threads"] for r in rows] == [[1, 2], [1], [2]]
+    for r in rows:
+        for phase in ("idle", "co_load"):
+            probe = r[phase]
+            assert_keys_and_types(
+                probe,
+                {
+                    "ms_per_update": float,
+                    "ms_per_agent_step": float,
+                    "updates": int,
+                    "steps_at_torch_threads": dict,
+                },
+                f"co_load.{phase}",
+            )
+            assert probe["updates"] >= 3
+            assert sum(probe["steps_at_torch_threads"].values()) == probe["updates"]
+        assert r["slowdown"] == pytest.approx(
+            r["co_load"]["ms_per_update"] / r["idle"]["ms_per_update"]
+        )
+    assert rows[2]["idle"]["steps_at_torch_threads"] == {"2": rows[2]["idle"]["updates"]}
+    assert co["co_load_slowdown"] == rows[0]["slowdown"]
+    assert co["meets_co_load_target"] == (co["co_load_slowdown"] <= co["co_load_target"])
+    assert co["idle_ratio_to_two_threads"] == pytest.approx(
+        rows[0]["idle"]["ms_per_update"] / rows[2]["idle"]["ms_per_update"]
+    )
+    text = render_markdown(bench_json)
+    assert "### Training beside a busy core" in text
+    assert f"`co_load_slowdown` {co['co_load_slowdown']:.2f}" in text
+
+
+def bench_json_train_seeds() -> list[int]:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return list(compose(config_name="train").train.seeds)
+
+
+def test_the_busy_core_runs_only_inside_its_block():
+    with busy_core() as process:
+        assert process.poll() is None  # spinning
+        assert os.getpriority(os.PRIO_PROCESS, process.pid) == 19
+    assert process.poll() is not None

@@ -16,6 +16,7 @@ how long it waited for a core.
   each controller's cost per call;
 - :mod:`sts_repro.bench.td3`: TD3 env frames per second, update times beside plain
   batched PyTorch, and the last training run against its targets;
+- :mod:`sts_repro.bench.co_load`: a short training run idle and beside a busy core;
 - :mod:`sts_repro.bench.context`: the machine, the last training runs, stage wall times;
 - :mod:`sts_repro.bench.markdown`: ``BENCH.md``.
 """
@@ -32,6 +33,7 @@ import numpy as np
 
 from sts_repro.artifacts import write_json, write_text
 from sts_repro.bench.closed_loop import closed_loop_section, controller_cases
+from sts_repro.bench.co_load import co_load_benchmark
 from sts_repro.bench.context import last_training_runs, machine_info, stage_wall_times
 from sts_repro.bench.markdown import render_markdown
 from sts_repro.bench.raw import held_posture, raw_benchmark
@@ -70,8 +72,8 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     -------
     dict
         What ``bench.json`` holds: ``machine``, ``settings``, ``raw``, ``closed_loop``,
-        ``td3`` (when run), ``td3_last_training``, ``td3_training_targets``, ``stages``,
-        ``bench_wall_time_s``.
+        ``td3`` and ``co_load`` (when run), ``td3_last_training``,
+        ``td3_training_targets``, ``stages``, ``bench_wall_time_s``.
     """
     settings = BenchSettings.from_config(cfg["bench"])
     out_dir = Path(str(cfg["paths"]["bench_dir"]))
@@ -96,6 +98,8 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     )
     if settings.td3 and train_cfg is not None:
         result["td3"] = td3_benchmark(train_cfg, settings)
+        if settings.co_load_updates > 0:
+            result["co_load"] = co_load_benchmark(train_cfg, settings.co_load_updates)
     result["td3_last_training"] = last_training_runs(Path(str(cfg["paths"]["training_dir"])))
     result["td3_training_targets"] = training_targets(
         result["td3_last_training"], result.get("td3", {}).get("update")

@@ -71,6 +71,59 @@ def _training_target_lines(rows: list[Mapping[str, Any]]) -> list[str]:
     return lines + markdown_table(header, table).splitlines()
 
 
+def _co_load_lines(co_load: Mapping[str, Any] | None) -> list[str]:
+    """Training beside a busy core (:func:`sts_repro.bench.co_load.co_load_benchmark`)."""
+    if not co_load:
+        return []
+    lines = [
+        "",
+        "### Training beside a busy core",
+        "",
+        f"{co_load['updates']} updates of the group of seeds "
+        f"{', '.join(str(s) for s in co_load['seeds'])} in the training loop "
+        "(`sts_repro.bench.co_load`, wall-clock), idle and right after beside one "
+        "pure-Python busy loop at `nice -n 19` that the benchmark starts and stops; "
+        f"1-min load average before the first run {co_load['load_average_1min']:.2f}. "
+        "Threads `[1, 2]`: the training's choice (`train.torch_threads`), timed blocks of "
+        "its own steps at each count, then the faster. Targets: beside the busy core an "
+        f"update <= {co_load['co_load_target']:g}x its idle time; idle <= "
+        f"{co_load['idle_target']:g}x two fixed threads'.",
+        "",
+    ]
+    rows = [
+        [
+            str(r["torch_threads"]),
+            f"{r['idle']['ms_per_update']:.2f}",
+            f"{r['co_load']['ms_per_update']:.2f}",
+            f"{r['slowdown']:.2f}",
+            f"{r['idle']['ms_per_agent_step']:.2f}",
+            f"{r['co_load']['ms_per_agent_step']:.2f}",
+            ", ".join(f"{n}: {k}" for n, k in r["co_load"]["steps_at_torch_threads"].items()),
+        ]
+        for r in co_load["rows"]
+    ]
+    lines += markdown_table(
+        [
+            "torch threads",
+            "idle ms/update",
+            "busy core ms/update",
+            "slowdown",
+            "idle ms/agent step",
+            "busy core ms/agent step",
+            "busy core: steps at threads",
+        ],
+        rows,
+    ).splitlines()
+    idle_ratio = co_load["idle_ratio_to_two_threads"]
+    lines += [
+        "",
+        f"`co_load_slowdown` {co_load['co_load_slowdown']:.2f} (target met: "
+        f"{_verdict(co_load['meets_co_load_target'])}); idle against two fixed threads "
+        f"{_fmt(idle_ratio, 2)} (target met: {_verdict(co_load['meets_idle_target'])}).",
+    ]
+    return lines
+
+
 def _header_lines(result: Mapping[str, Any]) -> list[str]:
     """The title and the machine, versions and clock the figures were taken on; the raw
     MuJoCo section's heading."""
@@ -385,6 +438,7 @@ def render_markdown(result: Mapping[str, Any]) -> str:
     lines += _tick_time_lines(result)
     lines += _controller_cost_lines(result)
     lines += _td3_lines(result)
+    lines += _co_load_lines(result.get("co_load"))
     lines += _last_training_lines(result.get("td3_last_training") or [])
     lines += _training_target_lines(result.get("td3_training_targets") or [])
     lines += _stage_lines(result["stages"])

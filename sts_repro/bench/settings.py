@@ -37,6 +37,8 @@ class BenchSettings:
     td3_threads : torch thread counts of the update benchmark.
     td3_seeds : numbers of seeds in one agent group of the update benchmark.
     env_episodes : episodes of the TD3 environment benchmark.
+    co_load_updates : updates of each training probe beside a busy core and idle
+        (:mod:`sts_repro.bench.co_load`; 0: not run).
     clock : ``process`` (CPU time of this process: what the code costs, whatever else
         the shared machine runs) or ``wall`` (elapsed time).
     """
@@ -53,6 +55,7 @@ class BenchSettings:
     td3_threads: tuple[int, ...]
     td3_seeds: tuple[int, ...]
     env_episodes: int
+    co_load_updates: int
     clock: str
 
     @classmethod

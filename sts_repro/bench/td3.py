@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sts_repro.bench.co_load import main_thread_count
 from sts_repro.bench.settings import BenchSettings
 from sts_repro.rl.agents import build_td3
 from sts_repro.rl.env import ACTION_DIM, N_AGENTS, SitToStandGainEnv, make_gain_env
@@ -372,17 +373,6 @@ def training_targets(
             }
         )
     return rows
-
-
-def main_thread_count(run: Mapping[str, Any]) -> int:
-    """The torch thread count most of a run's updating steps ran at (its summary's
-    ``steps_at_torch_threads``; a summary of fixed threads: its ``torch_threads``; 0:
-    unknown)."""
-    steps = run.get("steps_at_torch_threads")
-    if steps:
-        return int(max(steps, key=steps.get))
-    threads = run.get("torch_threads")
-    return int(threads) if isinstance(threads, int) else 0
 
 
 def bench_env(env: SitToStandGainEnv, episodes: int = 1, seed: int = 0) -> dict[str, float]:

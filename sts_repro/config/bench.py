@@ -25,6 +25,7 @@ class BenchConfig:
     td3_threads: list[int]
     td3_seeds: list[int]  # seeds in one agent group of the update benchmark
     env_episodes: int
+    co_load_updates: int  # of each training probe idle and beside a busy core; 0: none
     clock: str
 
 
