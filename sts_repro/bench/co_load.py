@@ -94,8 +94,9 @@ def probe_config(
 
 def training_probe(train_cfg: Mapping[str, Any], updates: int, threads: Sequence[int]) -> dict:
     """One short training run (:func:`probe_config`): wall ms per update (the loop's
-    update time over its updates) and per agent step (the whole loop, env included), and
-    how many updating steps ran at each thread count."""
+    update time over its updates) and per agent step that updates (acting, env stepping
+    and storing per agent step, plus that update), and how many updating steps ran at
+    each thread count."""
     with tempfile.TemporaryDirectory(prefix="co_load_") as tmp:
         cfg = probe_config(train_cfg, updates, threads, Path(tmp))
         settings = TrainSettings.from_config(cfg)
@@ -105,10 +106,14 @@ def training_probe(train_cfg: Mapping[str, Any], updates: int, threads: Sequence
         finally:
             torch.set_num_threads(previous)
     first = trained[0]
-    progress = first.progress
+    progress, timing = first.progress, first.progress.timing_s
+    ms_per_update = 1e3 * timing["update_s"] / progress.n_updates
+    ms_per_step = (
+        1e3 * (timing["act_s"] + timing["env_s"] + timing["buffer_s"]) / progress.step_log.n
+    )
     return {
-        "ms_per_update": 1e3 * progress.timing_s["update_s"] / progress.n_updates,
-        "ms_per_agent_step": 1e3 * progress.elapsed_s / progress.step_log.n,
+        "ms_per_update": ms_per_update,
+        "ms_per_agent_step": ms_per_step + ms_per_update,
         "updates": progress.n_updates,
         "steps_at_torch_threads": {str(n): k for n, k in sorted(first.steps_at_threads.items())},
     }
