@@ -301,3 +301,17 @@ def test_the_busy_core_runs_only_inside_its_block():
         assert process.poll() is None  # spinning
         assert os.getpriority(os.PRIO_PROCESS, process.pid) == 19
     assert process.poll() is not None
+
+
+def test_a_governed_run_is_floored_at_the_thread_count_most_of_its_steps_ran_at():
+    five = (0, 1, 2, 3, 4)
+    run = {**_summary(0, five, 900.0), "torch_threads": [1, 2]}
+    run["steps_at_torch_threads"] = {"1": 40_000, "2": 9_745}
+    update = {
+        "seed_groups": [
+            {"threads": 1, "seeds": 5, "plain_ms": 20.0},
+            {"threads": 2, "seeds": 5, "plain_ms": 12.0},
+        ]
+    }
+    (row,) = training_targets([run], update)
+    assert row["floor_minutes"] == pytest.approx((49_745 * 20.0 / 1e3 + 120.0) / 60)
