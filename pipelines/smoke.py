@@ -33,8 +33,8 @@ SMOKE_OVERRIDES: tuple[str, ...] = (
     "train.population.size=2",
     "td3.batch_size=32",
     "td3.learning_starts=32",
-    # one thread: two spinning OpenMP threads are many times slower on a busy machine
-    "train.torch_threads=1",
+    # one thread: the runs are too short for the thread governor's probe to pay
+    "train.torch_threads=[1]",
     "env.duration_s=1",
     "evaluation.duration_s=1",
     "disturbance.start_s=0.5",

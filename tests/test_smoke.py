@@ -37,7 +37,7 @@ def test_every_stage_runs_at_the_smoke_budget(smoke_configs):
         cfg = smoke_configs[name]
         assert cfg.train.episodes == 2 and cfg.env.duration_s == 1, name
         assert cfg.td3.batch_size == cfg.td3.learning_starts == 32, name
-        assert cfg.train.torch_threads == 1, name
+        assert list(cfg.train.torch_threads) == [1], name
     for name in smoke.TRAINING_STAGES:
         assert list(smoke_configs[name].train.seeds) == [0], name
     assert smoke_configs["tune"].tune.trials == 2
