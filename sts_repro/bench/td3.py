@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sts_repro.bench.co_load import main_thread_count
 from sts_repro.bench.settings import BenchSettings
 from sts_repro.rl.agents import build_td3
 from sts_repro.rl.env import ACTION_DIM, N_AGENTS, SitToStandGainEnv, make_gain_env
@@ -327,7 +328,8 @@ def training_targets(
     for another number of seeds or not the paper's :data:`PAPER_EPISODES`), and
     ``floor_minutes``: the run's number of updates of :class:`PlainBatchedTD3` of the
     group's size at this benchmark's speed (``update``, :func:`bench_update`'s result, at
-    the run's torch threads) plus the run's env stepping: the same maths with no framework
+    the thread count most of its steps ran at, :func:`main_thread_count`) plus the run's
+    env stepping: the same maths with no framework
     around it (``None`` when the benchmark did not time that size). The machine's speed
     drifts between hours, so the floor is a reading of the benchmark's hour, not of the
     run's.
@@ -349,7 +351,7 @@ def training_targets(
         paper_budget = run.get("episodes") == PAPER_EPISODES
         target = TRAINING_MINUTES_TARGET.get(k) if paper_budget else None
         cpu = run.get("cpu_utilisation")
-        plain_ms = plain.get((int(run.get("torch_threads") or 0), k))
+        plain_ms = plain.get((main_thread_count(run), k))
         env_s = (run.get("timing_s") or {}).get("env_s")
         floor = None
         if plain_ms is not None and env_s is not None and run.get("updates") is not None:
