@@ -210,6 +210,11 @@ class LQR:
             design_inertia_kgm2=inertia,
         )
 
+    def law_arrays(self) -> tuple[np.ndarray]:
+        """What :func:`_lqr_law` reads after the reference: ``(gains,)`` in radians (a
+        compiled closed loop calls the law on them)."""
+        return (self._gains_rad,)
+
     def reset(self) -> None:
         """LQR is static state feedback: nothing to reset."""
 
@@ -224,7 +229,7 @@ class LQR:
     ) -> np.ndarray:
         """Return the ``(2, 3)`` LQR torque in Nm."""
         torque = np.empty((2, 3))
-        _lqr_law(q, qd, q_ref, qd_ref, self._gains_rad, torque)
+        _lqr_law(q, qd, q_ref, qd_ref, *self.law_arrays(), torque)
         return torque
 
 

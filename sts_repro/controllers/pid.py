@@ -113,6 +113,11 @@ class PID:
             name=params["name"],
         )
 
+    def law_arrays(self) -> tuple[np.ndarray, bool, np.ndarray]:
+        """What :func:`_pid_law` reads after the reference: ``(gains, clamp, error_sum)``,
+        the integrator advanced in place (a compiled closed loop calls the law on them)."""
+        return self._gains, self._clamp, self._error_sum
+
     def reset(self) -> None:
         """Zero the integrator."""
         self._error_sum.fill(0.0)
@@ -128,7 +133,7 @@ class PID:
     ) -> np.ndarray:
         """Return the unsaturated ``(2, 3)`` PID torque in Nm and advance the integrator."""
         torque = np.empty((2, 3))
-        _pid_law(q, qd, q_ref, qd_ref, self._gains, self._clamp, self._error_sum, torque)
+        _pid_law(q, qd, q_ref, qd_ref, *self.law_arrays(), torque)
         return torque
 
 

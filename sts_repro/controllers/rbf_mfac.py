@@ -366,7 +366,9 @@ class RBFMFAC:
         self._f_hat = np.zeros((2, 3))
         self._h_sq = np.zeros((2, 3))
         self._trace: tuple[np.ndarray, np.ndarray] | None = None
-        self._trace_tick = 0
+        # Calls recorded since the last reset, in an array a compiled closed loop advances.
+        self._trace_tick = np.zeros(1, dtype=np.int64)
+        self._no_trace = np.zeros((0, 2, 3))
 
     @property
     def k1(self) -> np.ndarray:
@@ -455,7 +457,7 @@ class RBFMFAC:
         """Keep ``F-hat`` and ``||h||^2`` of the next ``n_ticks`` ticks (from the next
         :meth:`reset`), read back by :meth:`estimate_record`."""
         self._trace = (np.zeros((n_ticks, 2, 3)), np.zeros((n_ticks, 2, 3)))
-        self._trace_tick = 0
+        self._trace_tick[0] = 0
 
     def estimate_record(self) -> tuple[np.ndarray, np.ndarray]:
         """``(F-hat, ||h||^2)``, each (ticks so far, 2, 3), ``F-hat`` in ``error_unit``/s^2,
@@ -463,7 +465,7 @@ class RBFMFAC:
         if self._trace is None:
             raise RuntimeError(f"{self.name}: record_estimate was not called")
         f_hat, h_sq = self._trace
-        n = self._trace_tick
+        n = int(self._trace_tick[0])
         return self._c * f_hat[:n].copy(), h_sq[:n].copy()
 
     # -- gain scaling ------------------------------------------------------------------
@@ -496,7 +498,7 @@ class RBFMFAC:
             )
         np.divide(self._w0, self._c, out=self._w)
         self.gain_scale[...] = self.constant_gain_scale
-        self._trace_tick = 0
+        self._trace_tick[0] = 0
 
     def torque(
         self,
@@ -509,29 +511,25 @@ class RBFMFAC:
     ) -> np.ndarray:
         """Return the saturated ``(2, 3)`` torque in Nm and advance the weights one tick."""
         torque = np.empty((2, 3))
-        f_hat, h_sq = self._f_hat, self._h_sq
-        trace = self._trace
-        if trace is not None and self._trace_tick < len(trace[0]):
-            f_hat, h_sq = trace[0][self._trace_tick], trace[1][self._trace_tick]
-            self._trace_tick += 1
-        _rbf_mfac_law(
-            q,
-            qd,
-            q_ref,
-            qd_ref,
-            qdd_ref,
-            self._law,
-            self.gain_scale,
-            self.printed_sign,
-            self._centres_rad,
-            self._input_factor,
-            self._neg_inv_2s2,
-            self._w,
-            torque,
-            f_hat,
-            h_sq,
-        )
+        *law, f_hat, h_sq, trace_f_hat, trace_h_sq, trace_tick = self.law_arrays()
+        i = trace_tick[0]
+        if i < len(trace_f_hat):
+            f_hat, h_sq = trace_f_hat[i], trace_h_sq[i]
+            trace_tick[0] = i + 1
+        _rbf_mfac_law(q, qd, q_ref, qd_ref, qdd_ref, *law, torque, f_hat, h_sq)
         return torque
+
+    def law_arrays(self) -> tuple:
+        """What :func:`_rbf_mfac_law` reads after the reference, and where its estimate goes:
+        ``(law, gain_scale, printed_sign, centres, input_factor, neg_inv_2s2, weights,
+        f_hat, h_sq, trace_f_hat, trace_h_sq, trace_tick)``. The weights advance in place;
+        the estimate goes to row ``trace_tick[0]`` of the record (:meth:`record_estimate`,
+        then ``trace_tick`` advances) while it has rows, else to ``f_hat, h_sq`` (2, 3).
+        A compiled closed loop calls the law on them as :meth:`torque` does."""
+        trace = self._trace if self._trace is not None else (self._no_trace, self._no_trace)
+        law = (self._law, self.gain_scale, self.printed_sign, self._centres_rad)
+        law += (self._input_factor, self._neg_inv_2s2, self._w)
+        return (*law, self._f_hat, self._h_sq, *trace, self._trace_tick)
 
 
 @numba.njit(cache=True)

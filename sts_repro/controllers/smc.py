@@ -100,6 +100,12 @@ class SMC:
             name=params["name"],
         )
 
+    def law_arrays(self) -> tuple[np.ndarray]:
+        """What :func:`_smc_law` reads after the reference besides the model's ``(M, b)``:
+        ``(gains,)`` (a compiled closed loop calls the law on them, with the model terms
+        of :attr:`physics` computed in compiled code)."""
+        return (self._gains,)
+
     def reset(self) -> None:
         """SMC has no internal state."""
 
@@ -119,7 +125,7 @@ class SMC:
         """Return the ``(2, 3)`` SMC torque in Nm."""
         inertia, bias = self._dynamics(q, qd)
         torque = np.empty((2, 3))
-        _smc_law(q, qd, q_ref, qd_ref, qdd_ref, self._gains, inertia, bias, torque)
+        _smc_law(q, qd, q_ref, qd_ref, qdd_ref, *self.law_arrays(), inertia, bias, torque)
         return torque
 
 

@@ -12,23 +12,21 @@ from sts_repro.controllers.base import Controller
 from sts_repro.joints import JOINTS, SIDES
 from sts_repro.model.anthropometry import PlantConfigError
 from sts_repro.task.actuation import Actuation
+from sts_repro.task.block import compiled_block
 from sts_repro.task.disturbance import Disturbance
 from sts_repro.task.human import HumanAssist
 from sts_repro.task.levels import _whole_ticks
+from sts_repro.task.mujoco_c import address
 from sts_repro.task.physics import _NO_CONSTRAINTS, SitToStandPhysics
 from sts_repro.task.sensing import Sensing
-from sts_repro.task.tick import (
-    _command,
-    _gather_sensed_state_and_hold_human,
-    _gather_state_and_hold_human,
-)
+from sts_repro.task.tick import DIVERGENCE_CHECK_TICKS, _tick_head, _tick_tail
 
 if TYPE_CHECKING:
     from sts_repro.reference.trajectory import Reference
 
+__all__ = ["DIVERGENCE_CHECK_TICKS", "ClosedLoop"]
+
 _BAD_QACC = mujoco.mjtWarning.mjWARN_BADQACC
-DIVERGENCE_CHECK_TICKS = 10
-"""Ticks between divergence checks of the closed loop (10 ms at 1 kHz)."""
 
 
 class ClosedLoop:
@@ -49,7 +47,14 @@ class ClosedLoop:
     beyond the call must copy them. They hold the sensed state (the plant's
     :class:`Sensing`); the divergence check reads the true one. The plant's
     :class:`Actuation` and :class:`HumanAssist` act between the controller's command and
-    ``mj_step2`` (:func:`_command`).
+    ``mj_step2`` (:func:`~sts_repro.task.tick._command`).
+
+    A tick is :func:`~sts_repro.task.tick._tick_head`, the controller's law,
+    :func:`~sts_repro.task.tick._tick_tail`. For the project's own controllers
+    (:func:`~sts_repro.task.block.compiled_block`) the ticks of a :meth:`run` are one
+    compiled call, which calls MuJoCo's C ``mj_step1``/``mj_step2`` and the controller's
+    compiled law; any other controller's ``torque`` is called from Python between the
+    two kernels, tick by tick. Both do the same arithmetic in the same order.
     """
 
     def __init__(
@@ -80,6 +85,7 @@ class ClosedLoop:
         self.n_ticks = n - 1  # ticks from t[0] to t[-1]
         self._m = physics.model.ptr
         self._d = physics.data.ptr
+        self._addresses = (address(self._m), address(self._d))
         self._qpos_index = physics.qpos_index
         self._dof_index = physics.dof_index
         if not np.array_equal(physics.actuator_index.ravel(), np.arange(6)):
@@ -94,7 +100,7 @@ class ClosedLoop:
             d.actuator_force,
             d.ctrl[:6].reshape(2, 3),
             d.qfrc_applied,
-            d.warning[_BAD_QACC],
+            d.warning.number[_BAD_QACC : _BAD_QACC + 1],
         )
         # The human servos' inputs: (qpos address, dof address, actuator) of each human
         # joint (k, 3), [K, B] (k, 2), the reference's angle and velocity of each per tick
@@ -114,6 +120,9 @@ class ClosedLoop:
         # The measured (2, 3) joint angles and velocities, refilled every tick.
         self._q = np.empty((2, 3))
         self._qd = np.empty((2, 3))
+        # The window's dofs and (on, off) ticks; none and (-1, -1) without one.
+        self._disturbance_dofs = np.zeros(0, dtype=np.int64)
+        self._disturbance_ticks = (-1, -1)
         if disturbance is not None:
             sides = [SIDES.index(s) for s in disturbance.sides]
             self._disturbance_dofs = physics.dof_index[sides, JOINTS.index(disturbance.joint)]
@@ -123,10 +132,10 @@ class ClosedLoop:
             )
         self._init_sensing(physics.sensing)
         self._init_command(physics.actuation, physics.human)
-        if record:
-            self._qpos = np.zeros((n, physics.model.nq))
-            self._qvel = np.zeros((n, physics.model.nv))
-            self._force = np.zeros((n, physics.model.nu))
+        rows = n if record else 0  # no rows: the tick kernels record nothing
+        self._qpos = np.zeros((rows, physics.model.nq))
+        self._qvel = np.zeros((rows, physics.model.nv))
+        self._force = np.zeros((rows, physics.model.nu))
         self.reset()
 
     def _init_sensing(self, sensing: Sensing) -> None:
@@ -227,7 +236,7 @@ class ClosedLoop:
         self.diverged = False
         self.diverged_time_s: float | None = None
         self.last_torque = np.zeros((2, 3))
-        self._bad_qacc_count = self._d.warning[_BAD_QACC].number
+        self._bad_qacc_count = int(self._views[5][0])
         if self._sensing is not None:
             params, state, _ = self._sensing
             state[0] = np.nan  # no earlier angle: the first difference is zero
@@ -241,6 +250,8 @@ class ClosedLoop:
             self._command[2][...] = 0.0  # nothing commanded before the episode
             self._command[3][...] = 0.0
         self.controller.reset()
+        self._block = compiled_block(self.controller)
+        self._head, self._tail = self._tick_arrays()
         if self.record:
             self._qpos[0] = self._d.qpos
             self._qvel[0] = self._d.qvel
@@ -265,84 +276,61 @@ class ClosedLoop:
         if self.done:
             return
         start = self.tick
-        self.tick = self._run_ticks(start, min(start + n_ticks, self.n_ticks))
+        stop = min(start + n_ticks, self.n_ticks)
+        if self._block is None:
+            reached = self._run_ticks(start, stop)
+        else:
+            block, law = self._block
+            ref = self.reference
+            reached = block(
+                start, stop, self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd, *law
+            )
+        self.tick = reached
+        if reached < stop:
+            self.diverged = True
+            self.diverged_time_s = float(self.reference.t[reached])
         force = self._views[2]
         self.last_torque = force[:6].reshape(2, 3).copy()
 
-    def _tick_kernels(self) -> tuple:
-        """The kernels of :meth:`_run_ticks` with their arguments, made once per run.
-
-        Returns
-        -------
-        gather : the state kernel: :func:`_gather_state_and_hold_human` with ideal sensing,
-            else :func:`_gather_sensed_state_and_hold_human`.
-        head, tail : its arguments before the tick number and after it.
-        q_true : the true ``(2, 3)`` joint angles, which the divergence check reads.
-        command : the arguments of :func:`_command` between the torque and the tick
-            number, or ``None`` for the ideal path (``ctrl`` = the command).
-        """
-        qpos, qvel, _, ctrl, applied, _ = self._views
+    def _tick_arrays(self) -> tuple[tuple, tuple]:
+        """The arguments ``head`` of :func:`~sts_repro.task.tick._tick_head` and ``tail`` of
+        :func:`~sts_repro.task.tick._tick_tail` (their docstrings), made at every reset."""
+        qpos, qvel, force, ctrl, applied, bad_qacc = self._views
         human_index, human_gains, human_ref, bias, ctrl_all = self._human
+        m, d = self._addresses
         if self._sensing is None:
-            gather, q_true, qd_true = _gather_state_and_hold_human, self._q, self._qd
-            tail = (ctrl_all,)
+            q_true, qd_true = self._q, self._qd
+            sensing = (np.zeros(0), np.empty((2, 2, 3)), np.zeros((0, 2, 2, 3)))
         else:
-            gather = _gather_sensed_state_and_hold_human
-            q_true, qd_true = self._q_true, self._qd_true
-            tail = (ctrl_all, self._q, self._qd, *self._sensing)
-        head = (qpos, qvel, self._qpos_index, self._dof_index, q_true, qd_true, bias)
-        head += (human_index, human_gains, human_ref)
-        command = None
-        if self._command is not None:
-            command = (ctrl, applied, self._dof_index, *self._command)
-        return gather, head, tail, q_true, command
+            q_true, qd_true, sensing = self._q_true, self._qd_true, self._sensing
+        head = (m, d, qpos, qvel, self._qpos_index, self._dof_index, q_true, qd_true, bias)
+        head += (human_index, human_gains, human_ref, ctrl_all, self._q, self._qd, *sensing)
+        head += (self.reference.q, self.error_bound_rad, bad_qacc, self._bad_qacc_count)
+        command = self._command
+        if command is None:
+            command = (np.zeros(3), np.zeros(0), np.zeros((0, 2, 3)), np.zeros((2, 3)))
+            command += (np.zeros((0, 2, 3)),)
+        magnitude = 0.0 if self.disturbance is None else float(self.disturbance.magnitude_nm)
+        tail = (m, d, ctrl, applied, self._dof_index, *command, self._disturbance_dofs)
+        tail += (*self._disturbance_ticks, magnitude, self._qpos, self._qvel, self._force)
+        tail += (qpos, qvel, force)
+        return head, tail
 
     def _run_ticks(self, start: int, stop: int) -> int:
-        """Ticks ``start`` to ``stop`` (exclusive) of the class docstring; returns the tick
+        """Ticks ``start`` to ``stop`` (exclusive) with the controller's ``torque`` called
+        from Python (any :class:`~sts_repro.controllers.base.Controller`); returns the tick
         reached: ``stop``, or the tick at which the run diverged."""
-        m, d = self._m, self._d
         ref = self.reference
         ref_t, ref_q, ref_qd, ref_qdd = ref.t, ref.q, ref.qd, ref.qdd
-        torque_fn = self.controller.torque
-        bound = self.error_bound_rad
-        qpos, qvel, force, ctrl, applied, bad_qacc = self._views
-        bad_qacc_count = self._bad_qacc_count
-        step1, step2, max_reduce = mujoco.mj_step1, mujoco.mj_step2, np.maximum.reduce
-        check_every = DIVERGENCE_CHECK_TICKS
-        record = self.record
-        if record:
-            log_qpos, log_qvel, log_force = self._qpos, self._qvel, self._force
-        if self.disturbance is not None:
-            dofs = self._disturbance_dofs
-            on_tick, off_tick = self._disturbance_ticks
-            magnitude = self.disturbance.magnitude_nm
-        else:
-            on_tick = off_tick = -1
-        q, qd = self._q, self._qd
-        gather, head, tail, q_true, command = self._tick_kernels()
+        torque_fn, name = self.controller.torque, self.controller.name
+        head, tail, q, qd = self._head, self._tail, self._q, self._qd
         for k in range(start, stop):
-            step1(m, d)
-            gather(*head, k, *tail)
-            if k % check_every == 0 and not (
-                max_reduce(np.abs(q_true - ref_q[k]), axis=None) <= bound
-                and bad_qacc.number == bad_qacc_count
-            ):
-                self.diverged = True
-                self.diverged_time_s = float(ref_t[k])
+            if not _tick_head(head, k):
                 return k
-            if command is None:
-                ctrl[...] = torque_fn(ref_t[k], q, qd, ref_q[k], ref_qd[k], ref_qdd[k])
-                if k == on_tick:
-                    applied[dofs] = magnitude
-                elif k == off_tick:
-                    applied[dofs] = 0.0
-            else:
-                _command(torque_fn(ref_t[k], q, qd, ref_q[k], ref_qd[k], ref_qdd[k]), *command, k)
-            step2(m, d)
-            if record:
-                log_qpos[k + 1] = qpos
-                log_qvel[k + 1] = qvel
-                log_force[k + 1] = force
+            torque = np.asarray(torque_fn(ref_t[k], q, qd, ref_q[k], ref_qd[k], ref_qdd[k]), float)
+            if torque.shape != (2, 3):
+                raise ValueError(f"controller {name!r} returned a torque of shape {torque.shape}")
+            _tick_tail(torque, tail, k)
         return stop
 
     def measured_state(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,11 +1,13 @@
 """The compiled kernels of the 1 kHz tick (numba): the tick's state gathered with the
 human's servos held, the sensed state of :class:`~sts_repro.task.sensing.Sensing`, and
 the command through :class:`~sts_repro.task.actuation.Actuation` with the external joint
-torques. :class:`~sts_repro.task.closed_loop.ClosedLoop` calls them; at the neutral
-levels of sensing and actuation it calls only the first.
+torques; around the controller's law, :func:`_tick_head` (``mj_step1``, the state, the
+divergence check) and :func:`_tick_tail` (the command, ``mj_step2``, the record), which
+:class:`~sts_repro.task.closed_loop.ClosedLoop` calls from Python for any controller
+and :mod:`sts_repro.task.block` from compiled code for its own.
 
-The sensed kernel calls the first: they share one module so that numba's cache, which
-checks only the file of the function it compiled, recompiles both when either changes.
+The kernels call one another: they share one module so that numba's cache, which checks
+only the file of the function it compiled, recompiles all when one changes.
 """
 
 from __future__ import annotations
@@ -14,6 +16,11 @@ import math
 
 import numba
 import numpy as np
+
+from sts_repro.task.mujoco_c import mj_step1, mj_step2
+
+DIVERGENCE_CHECK_TICKS = 10
+"""Ticks between divergence checks of the closed loop (10 ms at 1 kHz)."""
 
 
 @numba.njit(cache=True)
@@ -157,3 +164,114 @@ def _command(
         for side in range(2):
             for joint in range(3):
                 applied[dof_index[side, joint]] = external[tick, side, joint]
+
+
+@numba.njit(cache=True)
+def _tick_head(head: tuple, tick: int) -> bool:
+    """``mj_step1``, the tick's state (:func:`_gather_state_and_hold_human`, then with
+    sensing :func:`_gather_sensed_state_and_hold_human`) and, every
+    :data:`DIVERGENCE_CHECK_TICKS` ticks, the divergence check; False when it fails.
+
+    ``head`` = ``(m, d, qpos, qvel, qpos_index, dof_index, q_true, qd_true, bias,
+    human_index, human_gains, human_ref, ctrl, q, qd, sensing, sensing_state, noise,
+    ref_q, bound, bad_qacc, bad_qacc_count)``: ``m, d`` the ``mjModel*``, ``mjData*``;
+    the gathers' arguments, with ``sensing`` empty for ideal sensing (then ``q_true``
+    is ``q``); the reference's ``(N, 3)`` angles; the error bound, rad; MuJoCo's
+    bad-acceleration warning count ``(1,)`` and its value at the episode's start. The
+    check fails when a true joint angle is further than ``bound`` from the reference
+    (or NaN) or MuJoCo has reset a bad acceleration since the start.
+    """
+    (m, d, qpos, qvel, qpos_index, dof_index, q_true, qd_true, bias) = head[:9]
+    (human_index, human_gains, human_ref, ctrl, q, qd, sensing, sensing_state) = head[9:17]
+    (noise, ref_q, bound, bad_qacc, bad_qacc_count) = head[17:]
+    mj_step1(m, d)
+    if sensing.shape[0] == 0:
+        _gather_state_and_hold_human(
+            qpos,
+            qvel,
+            qpos_index,
+            dof_index,
+            q_true,
+            qd_true,
+            bias,
+            human_index,
+            human_gains,
+            human_ref,
+            tick,
+            ctrl,
+        )
+    else:
+        _gather_sensed_state_and_hold_human(
+            qpos,
+            qvel,
+            qpos_index,
+            dof_index,
+            q_true,
+            qd_true,
+            bias,
+            human_index,
+            human_gains,
+            human_ref,
+            tick,
+            ctrl,
+            q,
+            qd,
+            sensing,
+            sensing_state,
+            noise,
+        )
+    if tick % DIVERGENCE_CHECK_TICKS != 0:
+        return True
+    if bad_qacc[0] != bad_qacc_count:
+        return False
+    for side in range(2):
+        for joint in range(3):
+            if not abs(q_true[side, joint] - ref_q[tick, joint]) <= bound:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def _tick_tail(torque: np.ndarray, tail: tuple, tick: int) -> None:
+    """The controller's ``(2, 3)`` ``torque`` into ``ctrl``, ``mj_step2``, the record.
+
+    ``tail`` = ``(m, d, ctrl, applied, dof_index, limits, command, delay_buffer,
+    lag_state, external, disturbance_dofs, on_tick, off_tick, magnitude, log_qpos,
+    log_qvel, log_force, qpos, qvel, force)``. With ``command`` empty (ideal actuation,
+    a passive human) ``ctrl`` is the torque (MuJoCo clamps it to the actuators' range)
+    and the disturbance's ``magnitude`` goes into ``applied[disturbance_dofs]`` at
+    ``on_tick`` and out at ``off_tick`` (-1 for none); else :func:`_command` with
+    ``command`` its ``params``. After ``mj_step2`` the new ``qpos``, ``qvel`` and
+    ``force`` go to row ``tick + 1`` of the logs (empty when not recording).
+    """
+    (m, d, ctrl, applied, dof_index, limits, command, delay_buffer, lag_state) = tail[:9]
+    (external, disturbance_dofs, on_tick, off_tick, magnitude) = tail[9:14]
+    (log_qpos, log_qvel, log_force, qpos, qvel, force) = tail[14:]
+    if command.shape[0] == 0:
+        for side in range(2):
+            for joint in range(3):
+                ctrl[side, joint] = torque[side, joint]
+        if tick == on_tick:
+            for dof in disturbance_dofs:
+                applied[dof] = magnitude
+        elif tick == off_tick:
+            for dof in disturbance_dofs:
+                applied[dof] = 0.0
+    else:
+        _command(
+            torque,
+            ctrl,
+            applied,
+            dof_index,
+            limits,
+            command,
+            delay_buffer,
+            lag_state,
+            external,
+            tick,
+        )
+    mj_step2(m, d)
+    if log_qpos.shape[0] > 0:
+        log_qpos[tick + 1] = qpos
+        log_qvel[tick + 1] = qvel
+        log_force[tick + 1] = force
