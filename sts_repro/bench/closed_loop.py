@@ -26,7 +26,9 @@ import torch
 from sts_repro.bench.raw import HeldPosture, raw_step_rate
 from sts_repro.bench.settings import CLOCKS, BenchError, BenchSettings
 from sts_repro.controllers import build_controller
+from sts_repro.controllers.replay import Replay
 from sts_repro.controllers.schedule import gain_scale_from_action
+from sts_repro.controllers.smc import SMC
 from sts_repro.evaluation.rollout import GainScheduler, Rollout, simulate
 from sts_repro.reference.trajectory import Reference
 from sts_repro.rl.agents import make_actor
@@ -34,28 +36,11 @@ from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, OBSERVATION_NAMES
 from sts_repro.rl.policy import GainSchedulePolicy, TD3GainScheduler, load_gain_scheduler
 from sts_repro.task import SitToStand, SitToStandPhysics, make_environment
 
-NON_LEARNING_TARGET = 0.5
-"""Closed-loop rate / raw rate every non-learning controller should reach (issue 6)."""
-PROPOSED_TARGET = 0.25
-"""The same for the proposed controller (RBF-MFAC + TD3 actor)."""
-
-
-class ReplayController:
-    """Returns the torques a rollout recorded, tick by tick (a controller that costs
-    almost nothing and reproduces that rollout's trajectory exactly)."""
-
-    name = "replay"
-
-    def __init__(self, torque: np.ndarray) -> None:
-        self._torque = np.asarray(torque, dtype=float)
-        self._k = 0
-
-    def reset(self) -> None:
-        self._k = 0
-
-    def torque(self, time_s, q, qd, q_ref, qd_ref, qdd_ref) -> np.ndarray:
-        self._k += 1
-        return self._torque[self._k]
+NON_LEARNING_TARGET = 0.85
+"""Closed-loop rate / raw C rate every non-learning controller should reach but SMC."""
+MODEL_BASED_TARGET = 0.75
+"""The same for SMC (its model's ``M(q)`` and bias forces every tick) and the proposed
+controller (RBF-MFAC + TD3 actor, Python once per agent step)."""
 
 
 def timed_simulate(
@@ -169,7 +154,7 @@ def closed_loop_benchmark(
             # The replays run exactly the ticks the rollout ran (up to its divergence).
             ran = reference.head(float(rollout.t[-1] - rollout.t[0]))
             replay_rate, replayed = timed_simulate(
-                physics, ReplayController(rollout.torque), ran, None, 1e9, control_timestep_s, clock
+                physics, Replay(rollout.torque), ran, None, 1e9, control_timestep_s, clock
             )
             case.replay_rates.append(replay_rate)
             physics_rate, exact = physics_replay_rate(physics, rollout, clock)
@@ -343,13 +328,14 @@ def closed_loop_section(
     rows = []
     for case in cases:
         rate = _median(case.rates)
-        target = PROPOSED_TARGET if case.learning else NON_LEARNING_TARGET
         tick_us, replay_us, physics_us = (
             1e6 / rate,
             1e6 / _median(case.replay_rates),
             1e6 / _median(case.physics_rates),
         )
         controller = case.build()
+        model_based = case.learning or isinstance(controller, SMC)
+        target = MODEL_BASED_TARGET if model_based else NON_LEARNING_TARGET
         row = {
             "controller": case.name,
             "note": case.note,

@@ -13,11 +13,26 @@ from typing import Any
 from sts_repro.provenance import package_versions, read_stamps
 
 
+def cpu_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str | None:
+    """The CPU's ``model name`` in ``cpuinfo`` (Linux), or None where there is none."""
+    try:
+        lines = cpuinfo.read_text().splitlines()
+    except OSError:
+        return None
+    for line in lines:
+        key, _, value = line.partition(":")
+        if key.strip() == "model name":
+            return value.strip()
+    return None
+
+
 def machine_info() -> dict[str, Any]:
-    """Platform, CPUs, Python and package versions, date and the 1-min load average."""
+    """Platform, CPU model, CPUs, Python and package versions, date and the 1-min load
+    average."""
     info: dict[str, Any] = {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model() or platform.processor() or platform.machine(),
         "cpus": os.cpu_count(),
         "python": platform.python_version(),
         "date_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),

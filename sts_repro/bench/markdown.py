@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from sts_repro.bench.closed_loop import NON_LEARNING_TARGET, PROPOSED_TARGET
+from sts_repro.bench.closed_loop import MODEL_BASED_TARGET, NON_LEARNING_TARGET
 from sts_repro.bench.td3 import (
     PAPER_EPISODES,
     SEED_GROUP_OVERHEAD_TARGET,
@@ -132,7 +132,8 @@ def _header_lines(result: Mapping[str, Any]) -> list[str]:
     return [
         "# Benchmark",
         "",
-        f"{m['date_utc']} UTC; {m['platform']}, {m['cpus']} CPUs; Python {m['python']}, "
+        f"{m['date_utc']} UTC; {m.get('cpu_model', m['processor'])}, {m['cpus']} CPUs; "
+        f"{m['platform']}; Python {m['python']}, "
         f"MuJoCo {m['mujoco']}, numba {m['numba']}, numpy {m['numpy']}, torch {m['torch']}. "
         f"1-min load average at the start: {m.get('load_average_1min', float('nan')):.2f}. "
         "The machine is shared: figures are medians of "
@@ -192,8 +193,8 @@ def _closed_loop_lines(result: Mapping[str, Any]) -> list[str]:
         f"(best {_fmt(cl['best_raw_c_loop_steps_per_s'])}) steps/s, the physical limit; Python "
         f"loop {_fmt(cl['raw_python_loop_steps_per_s'])} "
         f"(best {_fmt(cl['best_raw_python_loop_steps_per_s'])}) steps/s, the ceiling of any "
-        "closed loop that returns to Python every tick. Target: non-learning >= "
-        f"{NON_LEARNING_TARGET:.0%}, proposed >= {PROPOSED_TARGET:.0%} of raw.",
+        "closed loop that returns to Python every tick. Target: PID, LQR, (RBF-)MFAC >= "
+        f"{NON_LEARNING_TARGET:.0%}, SMC and proposed >= {MODEL_BASED_TARGET:.0%} of raw C.",
         "",
     ]
     rows = []
@@ -243,8 +244,9 @@ def _tick_time_lines(result: Mapping[str, Any]) -> list[str]:
         "### Where a tick's time goes (us per 1 kHz tick)",
         "",
         "physics: a bare Python `mj_step` loop replaying the run's torques (the same "
-        "trajectory); loop + env: the same replay through `simulate` (ClosedLoop tick, "
-        "dm-control `Environment.step` every 20 ticks, recording) minus physics; "
+        "trajectory); loop + env: the same replay through `simulate` (the compiled ClosedLoop "
+        "tick, dm-control `Environment.step` every 20 ticks with a scheduler, recording) "
+        "minus physics; "
         "controller: the closed loop minus that replay (for the proposed, the TD3 scheduler "
         "and gain updates included).",
         "",

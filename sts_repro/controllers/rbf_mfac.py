@@ -481,8 +481,8 @@ class RBFMFAC:
         if s.shape != (3, 3):
             raise ValueError(f"gain scale must be shaped (3 joints, 3 gains), got {s.shape}")
         lo, hi = GAIN_SCALE_RANGE
-        # NaN fails the comparison too.
-        if not np.all((s >= lo - 1e-9) & (s <= hi + 1e-9)):
+        # NaN fails the comparison too (min and max are NaN then).
+        if not (s.min() >= lo - 1e-9 and s.max() <= hi + 1e-9):
             raise ValueError(
                 f"gain scale must lie in [{lo}, {hi}], got {s.min():.6g}..{s.max():.6g}"
             )

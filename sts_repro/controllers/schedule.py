@@ -22,7 +22,8 @@ def gain_scale_from_action(action: np.ndarray) -> np.ndarray:
     action = np.asarray(action, dtype=float)
     if action.shape != (3, 3):
         raise ValueError(f"gain action must be shaped (3, 3) (joint x gain), got {action.shape}")
-    return 1.0 + 0.5 * np.clip(action, -1.0, 1.0)
+    # np.clip's values, without its Python wrapper (once per agent step).
+    return 1.0 + 0.5 * np.minimum(np.maximum(action, -1.0), 1.0)
 
 
 def action_from_gain_scale(scale: np.ndarray) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 The rollout steps the same dm-control environment the RL agents train in
 (:func:`sts_repro.task.make_environment`): a gain scheduler, when present, acts every
-``control_timestep_s`` and the low-level controller runs at every physics tick.
+``control_timestep_s`` and the low-level controller runs at every physics tick; without
+one, the episode is one step of its physics.
 :func:`centre_of_pressure` replays a recorded run to find where the ground pushed on
 the feet.
 """
@@ -324,14 +325,17 @@ def simulate(
     idle = np.zeros(env.action_spec().shape)
     if scheduler is None and hasattr(controller, "constant_gain_scale"):
         idle = action_from_gain_scale(controller.constant_gain_scale)  # its constant schedule
-    while not time_step.last():
-        if scheduler is not None:
-            action = scheduler(time_step.observation, controller)
-            time_step = env.step(action)
-            scales.append(gain_scale_from_action(action))
-        else:
-            time_step = env.step(idle)
     loop = task.closed_loop
+    if scheduler is None:
+        # No agent acts: the idle action's gain scale, which every agent step would set
+        # again, set once, and the whole episode in one step of the physics (one compiled
+        # call for the project's controllers, :mod:`sts_repro.task.block`).
+        task.before_step(idle, physics)
+        physics.step(loop.n_ticks)
+    while not time_step.last() and scheduler is not None:
+        action = scheduler(time_step.observation, controller)
+        time_step = env.step(action)
+        scales.append(gain_scale_from_action(action))
     log = loop.log()
     k = len(log["t"])
     gain_scale = None

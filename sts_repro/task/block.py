@@ -25,17 +25,18 @@ from typing import Any
 import numba
 import numpy as np
 
-from sts_repro.controllers import lqr, pid, rbf_mfac, smc
+from sts_repro.controllers import lqr, pid, rbf_mfac, replay, smc
 from sts_repro.controllers.lqr import LQR, _lqr_law
 from sts_repro.controllers.pid import PID, _pid_law
 from sts_repro.controllers.rbf_mfac import RBFMFAC, _rbf_mfac_law
+from sts_repro.controllers.replay import Replay, _replay_law
 from sts_repro.controllers.smc import SMC, _smc_law
 from sts_repro.task import mujoco_c, physics, tick
 from sts_repro.task.mujoco_c import address, mj_full_m, mj_fwd_position, mj_fwd_velocity
 from sts_repro.task.physics import SitToStandPhysics, _set_measured_state, _symmetric_dynamics
 from sts_repro.task.tick import _tick_head, _tick_tail
 
-_COMPILED_INTO_BLOCKS = (tick, mujoco_c, physics, pid, lqr, smc, rbf_mfac)
+_COMPILED_INTO_BLOCKS = (tick, mujoco_c, physics, pid, lqr, smc, rbf_mfac, replay)
 """The modules whose kernels the blocks compile into themselves."""
 _DIGEST = hashlib.sha256(
     b"".join(Path(module.__file__).read_bytes() for module in _COMPILED_INTO_BLOCKS)
@@ -120,7 +121,19 @@ def _blocks(digest: str) -> dict[type, Callable[..., int]]:
             _tick_tail(torque, tail, k)
         return stop
 
-    return {PID: pid_block, LQR: lqr_block, SMC: smc_block, RBFMFAC: rbf_mfac_block}
+    @numba.njit(cache=True)
+    def replay_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, recorded, calls):
+        digest  # noqa: B018
+        torque = np.empty((2, 3))
+        for k in range(start, stop):
+            if not _tick_head(head, k):
+                return k
+            _replay_law(recorded, calls, torque)
+            _tick_tail(torque, tail, k)
+        return stop
+
+    blocks = {PID: pid_block, LQR: lqr_block, SMC: smc_block, RBFMFAC: rbf_mfac_block}
+    return {**blocks, Replay: replay_block}
 
 
 _BLOCKS = _blocks(_DIGEST)

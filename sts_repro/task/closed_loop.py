@@ -338,8 +338,14 @@ class ClosedLoop:
         plant's state with ideal sensing (and before the first tick), else the last
         tick's sensed state."""
         if self._sensing is None or self.tick == 0:
-            return self.physics.joint_angles(), self.physics.joint_velocities()
+            return self.true_joint_angles(), self._views[1][self._dof_index]
         return self._q.copy(), self._qd.copy()
+
+    def true_joint_angles(self) -> np.ndarray:
+        """The plant's ``(2, 3)`` joint angles now, rad: a new array of what
+        :meth:`SitToStandPhysics.joint_angles` holds, from the loop's own view of
+        ``qpos`` (the physics' named accessors cost more, once per agent step)."""
+        return self._views[0][self._qpos_index]
 
     def log(self) -> dict[str, np.ndarray]:
         """Recorded arrays up to the current tick: ``t``; ``q``, ``qd`` (2, 3 per tick);

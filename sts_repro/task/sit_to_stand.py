@@ -114,7 +114,7 @@ class SitToStand(base.Task):
     def get_reward(self, physics: SitToStandPhysics) -> float:
         """Negative mean squared tracking error, rad^2 (the RL env defines its own)."""
         k = min(self.closed_loop.tick, len(self.reference) - 1)
-        err = physics.joint_angles() - self.reference.q[k]
+        err = self.closed_loop.true_joint_angles() - self.reference.q[k]
         np.square(err, out=err)
         # np.mean's own arithmetic (sum, then divide) without its Python wrapper.
         return -float(np.add.reduce(err, axis=None) / err.size)
