@@ -10,6 +10,8 @@ import pytest
 from sts_repro.controllers import build_controller
 from sts_repro.controllers.pid import PID
 from sts_repro.controllers.replay import Replay
+from sts_repro.rl.env import agent_observation
+from sts_repro.rl.policy import _agent_observation
 from sts_repro.task import ClosedLoop, Disturbance
 from sts_repro.task.block import compiled_block
 
@@ -83,7 +85,9 @@ def test_the_compiled_run_is_the_per_tick_python_run(name):
     if name == "smc":  # with friction on the plant, the nominal model follows it
         assert ours.physics.measured_plant is not None
     if name == "mfac":
-        for record_a, record_b in zip(ours.estimate_record(), theirs.estimate_record()):
+        for record_a, record_b in zip(
+            ours.estimate_record(), theirs.estimate_record(), strict=True
+        ):
             assert len(record_a) == compiled.n_ticks
             assert record_a.tobytes() == record_b.tobytes()
 
@@ -139,3 +143,32 @@ def test_a_torque_of_the_wrong_shape_is_refused_in_one_line(physics):
     physics.closed_loop = loop
     with pytest.raises(ValueError, match=r"controller 'flat' returned a torque of shape \(3,\)"):
         physics.step(1)
+
+
+def test_the_schedulers_compiled_observation_is_the_training_envs_bit_for_bit():
+    rng = np.random.default_rng(7)
+    for dtype in (np.float32, np.float64):
+        for _ in range(200):
+            obs = {
+                "joint_angles": rng.normal(size=(2, 3)),
+                "joint_velocities": 3.0 * rng.normal(size=(2, 3)),
+                "reference_angles": rng.normal(size=3),
+                "reference_velocities": 3.0 * rng.normal(size=3),
+                "torque": 50.0 * rng.normal(size=(2, 3)),
+                "phase_fraction": np.array([rng.uniform()]),
+            }
+            k1, scale = rng.uniform(1.0, 30.0, 3), rng.uniform(0.1, 100.0, 6).astype(dtype)
+            expected = agent_observation(obs, k1, scale)
+            compiled = _agent_observation(
+                obs["joint_angles"],
+                obs["joint_velocities"],
+                obs["reference_angles"],
+                obs["reference_velocities"],
+                obs["torque"],
+                float(obs["phase_fraction"][0]),
+                k1,
+                scale,
+                np.empty((3, 6), dtype=np.float32),
+            )
+            assert compiled.dtype == np.float32
+            assert compiled.tobytes() == expected.tobytes()

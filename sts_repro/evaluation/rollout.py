@@ -2,8 +2,9 @@
 
 The rollout steps the same dm-control environment the RL agents train in
 (:func:`sts_repro.task.make_environment`): a gain scheduler, when present, acts every
-``control_timestep_s`` and the low-level controller runs at every physics tick; without
-one, the episode is one step of its physics.
+``control_timestep_s`` and the low-level controller runs at every physics tick (the
+environment's step without the reward, which a rollout does not read); without one, the
+episode is one step of its physics.
 :func:`centre_of_pressure` replays a recorded run to find where the ground pushed on
 the feet.
 """
@@ -332,9 +333,14 @@ def simulate(
         # call for the project's controllers, :mod:`sts_repro.task.block`).
         task.before_step(idle, physics)
         physics.step(loop.n_ticks)
-    while not time_step.last() and scheduler is not None:
-        action = scheduler(time_step.observation, controller)
-        time_step = env.step(action)
+    observation = time_step.observation
+    while not loop.done and scheduler is not None:
+        # dm-control's Environment.step (the action, the physics' ticks, the observation)
+        # without the reward and the discount, which a rollout does not read.
+        action = scheduler(observation, controller)
+        task.before_step(action, physics)
+        physics.step(ticks_per_action)
+        observation = task.get_observation(physics)
         scales.append(gain_scale_from_action(action))
     log = loop.log()
     k = len(log["t"])

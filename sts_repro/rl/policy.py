@@ -21,12 +21,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import torch
 from omegaconf import OmegaConf
 
 from sts_repro.rl.agents import make_actor
-from sts_repro.rl.env import ACTION_DIM, N_AGENTS, OBS_DIM, OBSERVATION_NAMES, agent_observation
+from sts_repro.rl.env import _RAD2DEG, ACTION_DIM, N_AGENTS, OBS_DIM, OBSERVATION_NAMES
 from sts_repro.rl.networks import agent_mlp_forward_numpy, network_layers
 
 POLICY_FORMAT = "sts_repro.td3_gain_scheduler/1"
@@ -187,8 +188,56 @@ class TD3GainScheduler:
         self._obs = np.zeros((N_AGENTS, OBS_DIM), dtype=np.float32)
 
     def __call__(self, task_obs: Mapping[str, np.ndarray], controller: Any) -> np.ndarray:
-        obs = agent_observation(task_obs, controller.k1, self.obs_scale, self._obs)
+        obs = _agent_observation(
+            task_obs["joint_angles"],
+            task_obs["joint_velocities"],
+            task_obs["reference_angles"],
+            task_obs["reference_velocities"],
+            task_obs["torque"],
+            float(task_obs["phase_fraction"][0]),
+            controller.k1,
+            self.obs_scale,
+            self._obs,
+        )
         return self.policy.act(obs)
+
+
+@numba.njit(cache=True)
+def _agent_observation(
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_ref: np.ndarray,
+    qd_ref: np.ndarray,
+    torque: np.ndarray,
+    rho: float,
+    k1: np.ndarray,
+    obs_scale: np.ndarray,
+    out: np.ndarray,
+) -> np.ndarray:
+    """:func:`~sts_repro.rl.env.agent_observation` of the task's observation (its ``(2, 3)``
+    ``q, qd, torque``, ``(3,)`` references, the phase fraction ``rho``) into ``out``: the
+    same operations in the same order, so the same float32 bits, in one compiled call
+    (numpy's two dozen small operations cost more than the actor, once per agent step).
+
+    Per joint ``j``, legs ``r, l``: ``e1 = c (q - q_d)``, ``e2 = c (qd - qd_d) + k1 e1``
+    (``c`` = 180/pi), ``out[j] = [mean e1, mean e2, mean c q, c q_d, mean tau, rho] /
+    obs_scale``, each mean ``0.5 (r + l)``, each entry rounded to float32 before the
+    division (in float32, or in float64 for a float64 ``obs_scale``, as numpy's).
+    """
+    for j in range(q.shape[1]):
+        e1_r = (q[0, j] - q_ref[j]) * _RAD2DEG
+        e1_l = (q[1, j] - q_ref[j]) * _RAD2DEG
+        e2_r = (qd[0, j] - qd_ref[j]) * _RAD2DEG + k1[j] * e1_r
+        e2_l = (qd[1, j] - qd_ref[j]) * _RAD2DEG + k1[j] * e1_l
+        out[j, 0] = 0.5 * (e1_r + e1_l)
+        out[j, 1] = 0.5 * (e2_r + e2_l)
+        out[j, 2] = 0.5 * (q[0, j] * _RAD2DEG + q[1, j] * _RAD2DEG)
+        out[j, 3] = q_ref[j] * _RAD2DEG
+        out[j, 4] = 0.5 * (torque[0, j] + torque[1, j])
+        out[j, 5] = rho
+        for i in range(out.shape[1]):
+            out[j, i] = out[j, i] / obs_scale[i]
+    return out
 
 
 def _gain_mismatch(trained: Mapping[str, Any], used: Mapping[str, Any]) -> str | None:
