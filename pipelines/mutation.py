@@ -88,11 +88,21 @@ TARGETS: tuple[Target, ...] = (
     ),
     Target(
         "disturbance",
-        ("sts_repro/task/disturbance.py", "sts_repro/task/closed_loop.py"),
+        (
+            "sts_repro/task/disturbance.py",
+            "sts_repro/task/closed_loop.py",
+            "sts_repro/task/tick.py",
+        ),
         # The window case by case; the property test (test_properties.py) draws 25
         # windows on the plant, too slow to run for every mutant.
         ("tests/test_disturbance_window.py",),
-        functions=("xǁDisturbanceǁ*", "xǁClosedLoopǁ__init__", "xǁClosedLoopǁ_run_ticks"),
+        functions=(
+            "xǁDisturbanceǁ*",
+            "xǁClosedLoopǁ__init__",
+            "xǁClosedLoopǁ_tick_arrays",
+            "x__tick_tail",
+        ),
+        plain_python=True,  # the loop's disturbance lines are in a numba kernel
         # The window: the Disturbance type and the lines of the loop that apply it.
         lines=r"disturbance|on_tick|off_tick|dofs|magnitude|start_s|duration_s|sides|SIDES|joint",
     ),
