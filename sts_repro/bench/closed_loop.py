@@ -6,8 +6,10 @@ environment), physics steps per second, each repeat's rate divided by the raw ra
 measured just before it (:mod:`sts_repro.bench.raw`). To say where a tick's time goes,
 the same trajectory is run twice more with the controller's recorded torques replayed
 (MuJoCo is deterministic, so the replay is the same trajectory, checked bit for bit):
-once as a bare Python loop of ``mj_step`` (the physics along that trajectory), once
-through ``simulate`` with a replaying controller (physics + closed loop + dm-control env).
+once as a bare Python loop of ``mj_step`` (the physics along that trajectory, with the
+loop's own cost of a Python call per step), once through ``simulate`` with a replaying
+controller (:class:`~sts_repro.controllers.replay.Replay`, compiled like the others:
+physics + closed loop, one call for the episode).
 """
 
 from __future__ import annotations

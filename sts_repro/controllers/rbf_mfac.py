@@ -366,9 +366,8 @@ class RBFMFAC:
         self._f_hat = np.zeros((2, 3))
         self._h_sq = np.zeros((2, 3))
         self._trace: tuple[np.ndarray, np.ndarray] | None = None
-        # Calls recorded since the last reset, in an array a compiled closed loop advances.
-        self._trace_tick = np.zeros(1, dtype=np.int64)
-        self._no_trace = np.zeros((0, 2, 3))
+        # Calls recorded since reset: an array, which a compiled closed loop advances.
+        self._trace_tick, self._no_trace = np.zeros(1, dtype=np.int64), np.zeros((0, 2, 3))
 
     @property
     def k1(self) -> np.ndarray:

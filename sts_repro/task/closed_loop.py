@@ -121,8 +121,7 @@ class ClosedLoop:
         self._q = np.empty((2, 3))
         self._qd = np.empty((2, 3))
         # The window's dofs and (on, off) ticks; none and (-1, -1) without one.
-        self._disturbance_dofs = np.zeros(0, dtype=np.int64)
-        self._disturbance_ticks = (-1, -1)
+        self._disturbance_dofs, self._disturbance_ticks = np.zeros(0, dtype=np.int64), (-1, -1)
         if disturbance is not None:
             sides = [SIDES.index(s) for s in disturbance.sides]
             self._disturbance_dofs = physics.dof_index[sides, JOINTS.index(disturbance.joint)]
