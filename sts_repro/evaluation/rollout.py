@@ -21,7 +21,7 @@ import numpy as np
 from sts_repro.artifacts import write_npz
 from sts_repro.controllers import error_unit_scale
 from sts_repro.controllers.base import Controller
-from sts_repro.controllers.schedule import action_from_gain_scale, gain_scale_from_action
+from sts_repro.controllers.schedule import action_from_gain_scale
 from sts_repro.ground import CentreOfPressure, SupportPolygon, rollout_centre_of_pressure
 from sts_repro.joints import JOINTS, SIDES
 from sts_repro.reference.trajectory import Reference
@@ -341,7 +341,7 @@ def simulate(
         task.before_step(action, physics)
         physics.step(ticks_per_action)
         observation = task.get_observation(physics)
-        scales.append(gain_scale_from_action(action))
+        scales.append(task.gain_scale)
     log = loop.log()
     k = len(log["t"])
     gain_scale = None

@@ -91,9 +91,10 @@ class ClosedLoop:
         if not np.array_equal(physics.actuator_index.ravel(), np.arange(6)):
             raise PlantConfigError("actuators must be declared in ACTUATED_JOINTS order")
         # Views of the MjData arrays the tick touches (each attribute access of MjData
-        # builds a new view, ~0.25 us), made once like the handles above; ctrl as (2, 3)
-        # in ACTUATED_JOINTS order, so the controller's torque is assigned without ravel().
+        # builds a new view, ~0.25 us), made once like the handles above; ctrl and the
+        # exoskeleton's forces as (2, 3) in ACTUATED_JOINTS order.
         d = self._d
+        self._torque_view = d.actuator_force[:6].reshape(2, 3)
         self._views = (
             d.qpos,
             d.qvel,
@@ -118,8 +119,7 @@ class ClosedLoop:
             d.ctrl,
         )
         # The measured (2, 3) joint angles and velocities, refilled every tick.
-        self._q = np.empty((2, 3))
-        self._qd = np.empty((2, 3))
+        self._q, self._qd = np.empty((2, 3)), np.empty((2, 3))
         # The window's dofs and (on, off) ticks; none and (-1, -1) without one.
         self._disturbance_dofs, self._disturbance_ticks = np.zeros(0, dtype=np.int64), (-1, -1)
         if disturbance is not None:
@@ -288,8 +288,7 @@ class ClosedLoop:
         if reached < stop:
             self.diverged = True
             self.diverged_time_s = float(self.reference.t[reached])
-        force = self._views[2]
-        self.last_torque = force[:6].reshape(2, 3).copy()
+        self.last_torque = self._torque_view.copy()
 
     def _tick_arrays(self) -> tuple[tuple, tuple]:
         """The arguments ``head`` of :func:`~sts_repro.task.tick._tick_head` and ``tail`` of

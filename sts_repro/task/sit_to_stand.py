@@ -74,6 +74,7 @@ class SitToStand(base.Task):
         self.record = record
         self.closed_loop: ClosedLoop | None = None
         self.schedules_gains = hasattr(controller, "set_gain_scale")
+        self.gain_scale: np.ndarray | None = None  # the (3, 3) scale of the last action
 
     def initialize_episode(self, physics: SitToStandPhysics) -> None:
         physics.reset_to_keyframe("seated")
@@ -96,7 +97,8 @@ class SitToStand(base.Task):
 
     def before_step(self, action: np.ndarray, physics: SitToStandPhysics) -> None:
         if self.schedules_gains:
-            self.controller.set_gain_scale(gain_scale_from_action(action))
+            self.gain_scale = gain_scale_from_action(action)
+            self.controller.set_gain_scale(self.gain_scale)
 
     def get_observation(self, physics: SitToStandPhysics) -> collections.OrderedDict:
         loop = self.closed_loop
