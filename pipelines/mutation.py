@@ -261,11 +261,12 @@ TARGETS += (
     ),
     Target(
         "divergence",
-        ("sts_repro/task/closed_loop.py",),
+        ("sts_repro/task/closed_loop.py", "sts_repro/task/tick.py"),
         ("tests/test_closed_loop_models.py", "-k", "diverge"),
-        functions=("xǁClosedLoopǁ_run_ticks",),
-        # The check: its period, its bound and where it stops the run.
-        lines=r"check_every|max_reduce|bound|self\.diverged|return k",
+        functions=("xǁClosedLoopǁrun", "x__tick_head"),
+        # The check (a numba kernel): its period, its bound and where it stops the run.
+        lines=r"DIVERGENCE_CHECK_TICKS|bad_qacc|bound|return False|diverged|reached",
+        plain_python=True,
     ),
     Target(
         "reference",
