@@ -88,11 +88,21 @@ TARGETS: tuple[Target, ...] = (
     ),
     Target(
         "disturbance",
-        ("sts_repro/task/disturbance.py", "sts_repro/task/closed_loop.py"),
+        (
+            "sts_repro/task/disturbance.py",
+            "sts_repro/task/closed_loop.py",
+            "sts_repro/task/tick.py",
+        ),
         # The window case by case; the property test (test_properties.py) draws 25
         # windows on the plant, too slow to run for every mutant.
         ("tests/test_disturbance_window.py",),
-        functions=("xǁDisturbanceǁ*", "xǁClosedLoopǁ__init__", "xǁClosedLoopǁ_run_ticks"),
+        functions=(
+            "xǁDisturbanceǁ*",
+            "xǁClosedLoopǁ__init__",
+            "xǁClosedLoopǁ_tick_arrays",
+            "x__tick_tail",
+        ),
+        plain_python=True,  # the loop's disturbance lines are in a numba kernel
         # The window: the Disturbance type and the lines of the loop that apply it.
         lines=r"disturbance|on_tick|off_tick|dofs|magnitude|start_s|duration_s|sides|SIDES|joint",
     ),
@@ -251,11 +261,12 @@ TARGETS += (
     ),
     Target(
         "divergence",
-        ("sts_repro/task/closed_loop.py",),
+        ("sts_repro/task/closed_loop.py", "sts_repro/task/tick.py"),
         ("tests/test_closed_loop_models.py", "-k", "diverge"),
-        functions=("xǁClosedLoopǁ_run_ticks",),
-        # The check: its period, its bound and where it stops the run.
-        lines=r"check_every|max_reduce|bound|self\.diverged|return k",
+        functions=("xǁClosedLoopǁrun", "x__tick_head"),
+        # The check (a numba kernel): its period, its bound and where it stops the run.
+        lines=r"DIVERGENCE_CHECK_TICKS|bad_qacc|bound|return False|diverged|reached",
+        plain_python=True,
     ),
     Target(
         "reference",

@@ -2,7 +2,9 @@
 
 The rollout steps the same dm-control environment the RL agents train in
 (:func:`sts_repro.task.make_environment`): a gain scheduler, when present, acts every
-``control_timestep_s`` and the low-level controller runs at every physics tick.
+``control_timestep_s`` and the low-level controller runs at every physics tick (the
+environment's step without the reward, which a rollout does not read); without one, the
+episode is one step of its physics.
 :func:`centre_of_pressure` replays a recorded run to find where the ground pushed on
 the feet.
 """
@@ -19,7 +21,7 @@ import numpy as np
 from sts_repro.artifacts import write_npz
 from sts_repro.controllers import error_unit_scale
 from sts_repro.controllers.base import Controller
-from sts_repro.controllers.schedule import action_from_gain_scale, gain_scale_from_action
+from sts_repro.controllers.schedule import action_from_gain_scale
 from sts_repro.ground import CentreOfPressure, SupportPolygon, rollout_centre_of_pressure
 from sts_repro.joints import JOINTS, SIDES
 from sts_repro.reference.trajectory import Reference
@@ -324,14 +326,22 @@ def simulate(
     idle = np.zeros(env.action_spec().shape)
     if scheduler is None and hasattr(controller, "constant_gain_scale"):
         idle = action_from_gain_scale(controller.constant_gain_scale)  # its constant schedule
-    while not time_step.last():
-        if scheduler is not None:
-            action = scheduler(time_step.observation, controller)
-            time_step = env.step(action)
-            scales.append(gain_scale_from_action(action))
-        else:
-            time_step = env.step(idle)
     loop = task.closed_loop
+    if scheduler is None:
+        # No agent acts: the idle action's gain scale, which every agent step would set
+        # again, set once, and the whole episode in one step of the physics (one compiled
+        # call for the project's controllers, :mod:`sts_repro.task.block`).
+        task.before_step(idle, physics)
+        physics.step(loop.n_ticks)
+    observation = time_step.observation
+    while not loop.done and scheduler is not None:
+        # dm-control's Environment.step (the action, the physics' ticks, the observation)
+        # without the reward and the discount, which a rollout does not read.
+        action = scheduler(observation, controller)
+        task.before_step(action, physics)
+        physics.step(ticks_per_action)
+        observation = task.get_observation(physics)
+        scales.append(task.gain_scale)
     log = loop.log()
     k = len(log["t"])
     gain_scale = None

@@ -74,6 +74,7 @@ class SitToStand(base.Task):
         self.record = record
         self.closed_loop: ClosedLoop | None = None
         self.schedules_gains = hasattr(controller, "set_gain_scale")
+        self.gain_scale: np.ndarray | None = None  # the (3, 3) scale of the last action
 
     def initialize_episode(self, physics: SitToStandPhysics) -> None:
         physics.reset_to_keyframe("seated")
@@ -96,7 +97,8 @@ class SitToStand(base.Task):
 
     def before_step(self, action: np.ndarray, physics: SitToStandPhysics) -> None:
         if self.schedules_gains:
-            self.controller.set_gain_scale(gain_scale_from_action(action))
+            self.gain_scale = gain_scale_from_action(action)
+            self.controller.set_gain_scale(self.gain_scale)
 
     def get_observation(self, physics: SitToStandPhysics) -> collections.OrderedDict:
         loop = self.closed_loop
@@ -114,7 +116,7 @@ class SitToStand(base.Task):
     def get_reward(self, physics: SitToStandPhysics) -> float:
         """Negative mean squared tracking error, rad^2 (the RL env defines its own)."""
         k = min(self.closed_loop.tick, len(self.reference) - 1)
-        err = physics.joint_angles() - self.reference.q[k]
+        err = self.closed_loop.true_joint_angles() - self.reference.q[k]
         np.square(err, out=err)
         # np.mean's own arithmetic (sum, then divide) without its Python wrapper.
         return -float(np.add.reduce(err, axis=None) / err.size)
