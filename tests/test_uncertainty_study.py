@@ -425,3 +425,41 @@ def test_report_section_reads_results_and_the_rule(tmp_path):
     section = study_report.uncertainty_section(out, tmp_path / "report")
     assert section.startswith("## The paper's thesis under uncertainty")
     assert "**friction**: the thesis holds" in section and "9 rollouts" in section
+
+
+def _plain(cfg):
+    from omegaconf import OmegaConf
+
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    plain.pop("hydra", None)
+    return plain
+
+
+def test_a_levels_group_choice_swapped_in_is_its_full_composition(tmp_path):
+    """The cell's config with a level's group choice swapped in as a node equals the
+    primary config composed with it: every level of the closed loop's uncertainty axes
+    (friction, sensing, actuation, human) for a controller with a group override of its
+    own; a job's override of the group keeps that axis composed in full."""
+    job = [f"paths.artifacts_dir={tmp_path}", "uncertainty.population.size=3"]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        base = compose(config_name="uncertainty", overrides=job)
+        levels = uncertainty.axis_levels(base.uncertainty)
+        controllers = uncertainty.controller_overrides(base.uncertainty)
+        axes = ("friction", "sensing", "actuation", "human", "disturbance")
+        for name, extra, checked in (
+            ("smc_oracle", [], axes),
+            ("pid", ["friction.coulomb_nm.hip=1.5"], ("friction",)),
+        ):
+            configs = uncertainty.CellConfigs([*job, *extra])
+            for axis in checked:
+                for level in levels[axis][:2] if axis == "disturbance" else levels[axis]:
+                    overrides = [*job, *extra, *controllers[name], *level.overrides]
+                    full = compose(config_name="uncertainty", overrides=overrides)
+                    with configs.cell_config(level, None, controllers[name]) as cfg:
+                        assert _plain(cfg) == _plain(full), (name, level.name)
+                        if extra:
+                            assert cfg.friction.coulomb_nm.hip == 1.5
+            swapped = {k for k, node in configs._nodes.items() if node is not None}
+            expected = {g for g, _ in configs._nodes} - ({"friction"} if extra else set())
+            assert {g for g, _ in swapped} == expected
+        assert len(swapped) == 0 and base.friction.coulomb_nm.hip == 0.0

@@ -36,10 +36,14 @@ def run_controller(
     controller_cfg: DictConfig,
     reference: Reference,
     disturbance: Disturbance | None = None,
+    physics: SitToStandPhysics | None = None,
 ) -> list[Rollout]:
     """Closed-loop rollouts of one controller config: one run, or one per trained seed
-    when the config has a ``scheduler`` (the proposed RBF-MFAC + TD3)."""
-    physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg(), cfg)
+    when the config has a ``scheduler`` (the proposed RBF-MFAC + TD3); on ``physics``
+    when given (the plant of ``cfg``, seated at the reference's start), else on the plant
+    compiled from ``cfg``."""
+    if physics is None:
+        physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg(), cfg)
     error_bound = np.deg2rad(float(cfg.evaluation.error_bound_deg))
     step = float(cfg.evaluation.control_timestep_s)
     scheduler_cfg = controller_cfg.get("scheduler")

@@ -5,11 +5,13 @@ them alike.
 (:meth:`sts_repro.model.population.Subject.plant_overrides`) on a config for the length of
 a ``with`` block; :func:`build_reference` builds the reference of ``cfg.reference`` on
 ``cfg.plant`` as ``make reference`` does; :func:`load_stage_reference` reads the
-reference artifact the evaluation and sweep stages run.
+reference artifact the evaluation and sweep stages run; :class:`LastPlant` keeps the last
+compiled plant for the next run on the same one.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -43,6 +45,37 @@ class OverrideError(ValueError):
 
 
 SOURCES = ("synthetic", "opensim")
+
+PLANT_NODES = ("plant", "controller_model", "friction", "sensing", "actuation", "human")
+"""The config nodes a compiled plant is built from
+(:meth:`~sts_repro.task.SitToStandPhysics.from_config`)."""
+
+
+class LastPlant:
+    """The plant of the last :meth:`get`, compiled again only when what it is built from
+    changed: the :data:`PLANT_NODES` of the config and the seated posture.
+
+    A rollout starts from the plant's seated keyframe (state, time and warm-start reset)
+    and its closed loop is made anew, so consecutive runs on one plant (a study's
+    disturbance levels) can share its compiled model; building and compiling the MJCF
+    costs about as much as a 10 s rollout.
+    """
+
+    def __init__(self) -> None:
+        self._key: str | None = None
+        self._physics: SitToStandPhysics | None = None
+
+    def get(self, cfg: Mapping, seated_deg: Mapping[str, float]) -> SitToStandPhysics:
+        """The plant of ``cfg`` seated at ``seated_deg``."""
+        nodes = [cfg.get(node) for node in PLANT_NODES]
+        plain = [
+            OmegaConf.to_container(n, resolve=True) if OmegaConf.is_config(n) else n for n in nodes
+        ]
+        key = json.dumps([plain, dict(seated_deg)], sort_keys=True, default=str)
+        if key != self._key or self._physics is None:
+            self._physics = SitToStandPhysics.from_config(cfg["plant"], seated_deg, cfg)
+            self._key = key
+        return self._physics
 
 
 def build_reference(cfg: Mapping) -> tuple[Reference, dict[str, Any]]:

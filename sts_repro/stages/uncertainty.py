@@ -31,7 +31,7 @@ import logging
 import re
 import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -55,7 +55,8 @@ from sts_repro.provenance import source_digest
 from sts_repro.reference.trajectory import Reference
 from sts_repro.report import uncertainty as study_report
 from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
-from sts_repro.runs.subject import build_reference, value_overrides
+from sts_repro.runs.subject import LastPlant, build_reference, value_overrides
+from sts_repro.task import SitToStandPhysics
 
 logger = logging.getLogger(__name__)
 
@@ -216,10 +217,26 @@ def is_value_override(override: str) -> bool:
     return not key.startswith(("+", "~")) and "." in key and "@" not in key and "/" not in key
 
 
+def group_choice(override: str) -> tuple[str, str] | None:
+    """``(group, option)`` of a plain config group choice ``group=option`` (no ``+``,
+    ``~``, package or nesting), else ``None``."""
+    key, _, option = override.partition("=")
+    if not option or not re.fullmatch(r"[A-Za-z_]\w*", key) or not re.fullmatch(r"[\w.-]+", option):
+        return None
+    return key, option
+
+
 class CellConfigs:
     """Composes cells' configs: the primary config with the job's own overrides and a
     cell's config group choices (``friction=x``, ``+group@package=x``), once per distinct
-    set of choices; :meth:`cell_config` sets the cell's values on it."""
+    set of choices; :meth:`cell_config` sets the cell's values on it.
+
+    A level's plain group choice (``friction=geared``) whose group the job's overrides
+    leave alone selects that group's node and nothing else, so its node is composed on
+    its own (``friction/geared``, a tenth of the primary config's time) and swapped into
+    the config composed without it; a test checks every level of the default study
+    against its full composition.
+    """
 
     def __init__(self, base_overrides: Sequence[str]):
         # Hydra's own overrides but the search path, where a user's config files are found.
@@ -227,6 +244,7 @@ class CellConfigs:
             o for o in base_overrides if not o.startswith("hydra") or o.startswith(SEARCHPATH)
         ]
         self._composed: dict[tuple[str, ...], DictConfig] = {}
+        self._nodes: dict[tuple[str, str], dict | None] = {}
 
     def composed(self, overrides: Sequence[str]) -> DictConfig:
         groups = tuple(o for o in overrides if not is_value_override(o))
@@ -240,18 +258,54 @@ class CellConfigs:
                 raise UncertaintyError(f"overrides {list(groups)}: {first}") from None
         return self._composed[groups]
 
+    def group_node(self, override: str) -> dict | None:
+        """The node a plain group choice ``group=option`` gives its group, composed on its
+        own; ``None`` when the job's overrides touch the group or it does not compose so
+        (the choice is then composed with the primary config, which names what is wrong)."""
+        choice = group_choice(override)
+        if choice is None:
+            return None
+        group, option = choice
+        if any(o.lstrip("+~").split("=")[0].split(".")[0] == group for o in self.base):
+            return None
+        if choice not in self._nodes:
+            try:
+                searchpath = [o for o in self.base if o.startswith(SEARCHPATH)]
+                node = compose(config_name=f"{group}/{option}", overrides=searchpath)
+                self._nodes[choice] = OmegaConf.to_container(node[group])
+            except (HydraException, KeyError, AttributeError):
+                self._nodes[choice] = None
+        return self._nodes[choice]
+
     @contextmanager
     def cell_config(
         self, level: Level, subject: Subject | None, controller_overrides: Sequence[str]
     ) -> Iterator[DictConfig]:
         """The config of a cell of ``level`` and ``subject`` (the subject's plant overrides
         follow the level's) inside the ``with`` block."""
-        overrides = [*controller_overrides, *level.overrides]
-        cfg = self.composed(overrides)
-        with value_overrides(cfg, [o for o in overrides if is_value_override(o)]):
+        nodes = {o: self.group_node(o) for o in level.overrides}
+        composed = [o for o in level.overrides if nodes[o] is None]
+        cfg = self.composed([*controller_overrides, *composed])
+        with ExitStack() as stack:
+            for override, node in nodes.items():
+                if node is not None:
+                    stack.enter_context(swapped_node(cfg, group_choice(override)[0], node))
+            values = [o for o in [*controller_overrides, *level.overrides] if is_value_override(o)]
+            stack.enter_context(value_overrides(cfg, values))
             subject_overrides = [] if subject is None else subject.plant_overrides(cfg.plant)
-            with value_overrides(cfg, subject_overrides):
-                yield cfg
+            stack.enter_context(value_overrides(cfg, subject_overrides))
+            yield cfg
+
+
+@contextmanager
+def swapped_node(cfg: DictConfig, key: str, node: Mapping) -> Iterator[DictConfig]:
+    """``cfg`` with its node ``key`` replaced by ``node`` inside the ``with`` block."""
+    old = OmegaConf.to_container(cfg[key])
+    OmegaConf.update(cfg, key, node, merge=False)
+    try:
+        yield cfg
+    finally:
+        OmegaConf.update(cfg, key, old, merge=False)
 
 
 @functools.cache
@@ -344,14 +398,15 @@ def run_cell(
     reference: Reference,
     stem: Path,
     key: str,
+    physics: SitToStandPhysics | None = None,
 ) -> pd.DataFrame:
-    """Run one cell and write its ``.npz``, then its ``.csv`` (with ``key``); returns its
-    rows."""
+    """Run one cell (on ``physics``, the plant of ``cfg``, when given) and write its
+    ``.npz``, then its ``.csv`` (with ``key``); returns its rows."""
     single = copy.deepcopy(controller_cfg)
     if cell.seed is not None:
         single.scheduler.seeds = [cell.seed]
     disturbance = disturbance_from_config(cfg.disturbance)
-    (rollout,) = run_controller(cfg, single, reference, disturbance)
+    (rollout,) = run_controller(cfg, single, reference, disturbance, physics)
     rows = cell_rows(rollout, cell, cfg, key)
     stride = max(1, round(1.0 / (float(cfg.uncertainty.series_rate_hz) * reference.dt_s)))
     rollout.every(stride).to_npz(stem.with_suffix(".npz"))
@@ -368,11 +423,12 @@ def run_cells(
     name: str,
     subject: Subject | None,
     references: dict[str, Reference],
+    last_plant: LastPlant,
     counts: dict[str, Any],
 ) -> None:
     """The cells of one level, controller and subject (one per TD3 seed) on the cell's
     config ``cfg``, skipping the finished ones; ``references`` caches a reference per
-    plant."""
+    plant, ``last_plant`` the last compiled plant."""
     if name not in cfg.controllers:
         raise UncertaintyError(
             f"{_key('controllers')}: {name} is not in `controllers` after its overrides"
@@ -403,7 +459,9 @@ def run_cells(
         if plant_key not in references:
             references[plant_key] = subject_reference(cfg)
         started = time.perf_counter()
-        rows = run_cell(cfg, cell, controller_cfg, references[plant_key], stem, key)
+        reference = references[plant_key]
+        physics = last_plant.get(cfg, reference.seated_posture_deg())
+        rows = run_cell(cfg, cell, controller_cfg, reference, stem, key, physics)
         counts["rollout_s"] += time.perf_counter() - started
         counts["run"] += 1
         counts["diverged"] += int(rows["diverged"].iloc[0])
@@ -429,12 +487,13 @@ def run(cfg: DictConfig, base_overrides: Sequence[str] = ()) -> dict[str, Any]:
     axis, name = str(axis), str(name)
     configs = CellConfigs(base_overrides)
     references: dict[str, Reference] = {}
+    last_plant = LastPlant()
     counts = {"run": 0, "skipped": 0, "no_policy": 0, "rollout_s": 0.0, "diverged": 0}
     plants = [(level, s) for level in levels[axis] for s in axis_subjects(ucfg, axis, level)]
     # One bar per job (a process of the launcher); disable=None: none off a terminal.
     for level, subject in tqdm(plants, desc=f"{axis} / {name}", unit="plant", disable=None):
         with configs.cell_config(level, subject, controllers[name]) as cfg_cell:
-            run_cells(cfg_cell, level, name, subject, references, counts)
+            run_cells(cfg_cell, level, name, subject, references, last_plant, counts)
     logger.info(
         "%s / %s: %d cells run (%.1f s of rollouts, %d diverged), %d already done",
         axis,
