@@ -18,12 +18,15 @@ how long it waited for a core.
   batched PyTorch, and the last training run against its targets;
 - :mod:`sts_repro.bench.co_load`: a short training run idle and beside a busy core;
 - :mod:`sts_repro.bench.context`: the machine, the last training runs, stage wall times;
+- :mod:`sts_repro.bench.floors`: every stage of the last ``make reproduce`` against its
+  floor;
 - :mod:`sts_repro.bench.markdown`: ``BENCH.md``.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,6 +38,7 @@ from sts_repro.artifacts import write_json, write_text
 from sts_repro.bench.closed_loop import closed_loop_section, controller_cases
 from sts_repro.bench.co_load import co_load_benchmark
 from sts_repro.bench.context import last_training_runs, machine_info, stage_wall_times
+from sts_repro.bench.floors import stage_floors
 from sts_repro.bench.markdown import render_markdown
 from sts_repro.bench.raw import held_posture, raw_benchmark
 from sts_repro.bench.settings import BenchError, BenchSettings
@@ -73,7 +77,9 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     dict
         What ``bench.json`` holds: ``machine``, ``settings``, ``raw``, ``closed_loop``,
         ``td3`` and ``co_load`` (when run), ``td3_last_training``,
-        ``td3_training_targets``, ``stages``, ``bench_wall_time_s``.
+        ``td3_training_targets``, ``stages``, ``stage_floors``
+        (:func:`~sts_repro.bench.floors.stage_floors`), ``floor_ratio`` (``{stage: time /
+        floor}``), ``bench_wall_time_s``.
     """
     settings = BenchSettings.from_config(cfg["bench"])
     out_dir = Path(str(cfg["paths"]["bench_dir"]))
@@ -105,6 +111,20 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
         result["td3_last_training"], result.get("td3", {}).get("update")
     )
     result["stages"] = stage_wall_times(artifacts_dir)
+    population_runs = last_training_runs(artifacts_dir / "training_population")
+    result["stage_floors"] = stage_floors(
+        artifacts_dir,
+        result["closed_loop"]["rows"],
+        {
+            "train": result["td3_training_targets"],
+            "train_population": training_targets(
+                population_runs, result.get("td3", {}).get("update")
+            ),
+        },
+        physics.timestep(),
+        os.cpu_count() or 1,
+    )
+    result["floor_ratio"] = {r["stage"]: r["floor_ratio"] for r in result["stage_floors"]}
     result["bench_wall_time_s"] = time.perf_counter() - started
 
     markdown = render_markdown(result)

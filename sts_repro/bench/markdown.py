@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from sts_repro.bench.closed_loop import NON_LEARNING_TARGET, PROPOSED_TARGET
+from sts_repro.bench.floors import STAGE_FLOOR_TARGET, STUDY_FLOOR_TARGET
 from sts_repro.bench.td3 import (
     PAPER_EPISODES,
     SEED_GROUP_OVERHEAD_TARGET,
@@ -430,6 +431,47 @@ def _stage_lines(stages: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _floor_lines(rows: list[Mapping[str, Any]]) -> list[str]:
+    """Every stage of the last ``make reproduce`` beside its floor
+    (:func:`sts_repro.bench.floors.stage_floors`), the ratio and its verdict."""
+    lines = ["", "## Stages against their floors", ""]
+    if not rows:
+        return lines + ["No `make reproduce` record (`artifacts/reproduce_timing.json`) yet."]
+    lines += [
+        "A stage's whole process in the last `make reproduce` (or, skipped there, the run "
+        "that made its outputs) against its floor. Training: the plain-PyTorch update plus "
+        "the run's env stepping (the training-target table's floor). Evaluate, sweep, "
+        "uncertainty: every rollout file in the stage's outputs at its controller's "
+        "closed-loop speed above, over the cores the stage runs on. Target: time / floor <= "
+        f"{STAGE_FLOOR_TARGET:g}, the uncertainty study <= {STUDY_FLOOR_TARGET:g}.",
+        "",
+    ]
+    table = [
+        [
+            r["stage"],
+            _fmt(r["wall_time_s"], 1),
+            r["time_source"],
+            _fmt(r["floor_s"], 1),
+            "-" if r.get("rollouts") is None else f"{r['rollouts']} ({r['simulated_s']:,.0f} s)",
+            "-" if r.get("cores") is None else str(r["cores"]),
+            "-" if r["floor_ratio"] is None else f"{r['floor_ratio']:.2f}",
+            "-" if r["target"] is None else f"{r['target']:g}",
+            _verdict(r["meets_target"]),
+        ]
+        for r in rows
+    ]
+    header = ["stage", "wall s", "time of", "floor s", "rollouts (simulated)", "cores"]
+    lines += markdown_table([*header, "/ floor", "target", "met"], table, left=3).splitlines()
+    stand_ins = {k: v for r in rows for k, v in (r.get("stand_ins") or {}).items()}
+    if stand_ins:
+        named = ", ".join(f"`{k}` at `{v}`'s" for k, v in sorted(stand_ins.items()))
+        lines += [
+            "",
+            f"Controllers the closed-loop benchmark does not run, at a stand-in's speed: {named}.",
+        ]
+    return lines
+
+
 def render_markdown(result: Mapping[str, Any]) -> str:
     """``BENCH.md`` from a :func:`sts_repro.bench.run` result (``bench.json``)."""
     lines = _header_lines(result)
@@ -442,5 +484,6 @@ def render_markdown(result: Mapping[str, Any]) -> str:
     lines += _last_training_lines(result.get("td3_last_training") or [])
     lines += _training_target_lines(result.get("td3_training_targets") or [])
     lines += _stage_lines(result["stages"])
+    lines += _floor_lines(result.get("stage_floors") or [])
     lines += ["", f"Benchmark wall time: {result['bench_wall_time_s']:.0f} s.", ""]
     return "\n".join(lines)
