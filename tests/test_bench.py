@@ -110,9 +110,14 @@ def test_bench_json_has_every_section(bench_json):
         "td3_last_training",
         "td3_training_targets",
         "stages",
+        "stage_floors",
+        "floor_ratio",
         "bench_wall_time_s",
     }
     assert isinstance(bench_json["bench_wall_time_s"], float)
+    # the planted reproduce stamp: the reference stage, listed with no floor
+    assert bench_json["floor_ratio"] == {"reference": None}
+    assert bench_json["stage_floors"][0]["wall_time_s"] == 4.5
     machine = bench_json["machine"]
     assert {"platform", "cpus", "python", "date_utc", "mujoco", "torch"} <= set(machine)
     assert bench_json["settings"]["repeats"] == 1 and bench_json["settings"]["td3_threads"] == [1]
