@@ -5,13 +5,14 @@ them alike.
 (:meth:`sts_repro.model.population.Subject.plant_overrides`) on a config for the length of
 a ``with`` block; :func:`build_reference` builds the reference of ``cfg.reference`` on
 ``cfg.plant`` as ``make reference`` does; :func:`load_stage_reference` reads the
-reference artifact the evaluation and sweep stages run; :class:`LastPlant` keeps the last
-compiled plant for the next run on the same one.
+reference artifact the evaluation and sweep stages run; :class:`Plants` keeps compiled
+plants for the next run on the same one.
 """
 
 from __future__ import annotations
 
 import json
+from collections import OrderedDict
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,6 +35,8 @@ from sts_repro.reference.recorded import (
 from sts_repro.reference.synthetic import BalanceModel, SyntheticSettings, synthetic_cycle
 from sts_repro.reference.trajectory import REFERENCE_JOINTS, Reference
 from sts_repro.task import SitToStandPhysics
+from sts_repro.task.actuation import Actuation
+from sts_repro.task.human import HumanAssist
 
 
 class EvaluationError(ValueError):
@@ -46,36 +49,46 @@ class OverrideError(ValueError):
 
 SOURCES = ("synthetic", "opensim")
 
-PLANT_NODES = ("plant", "controller_model", "friction", "sensing", "actuation", "human")
+MJCF_NODES = ("plant", "controller_model", "friction", "sensing")
 """The config nodes a compiled plant is built from
-(:meth:`~sts_repro.task.SitToStandPhysics.from_config`)."""
+(:meth:`~sts_repro.task.SitToStandPhysics.from_config`; ``sensing`` decides whether the
+controllers' nominal model is the plant itself). The ``actuation`` and ``human`` models
+are the closed loop's, read when a rollout starts."""
 
 
-class LastPlant:
-    """The plant of the last :meth:`get`, compiled again only when what it is built from
-    changed: the :data:`PLANT_NODES` of the config and the seated posture.
+class Plants:
+    """Compiled plants, kept for the next run on the same one: a plant is compiled again
+    only when what it is built from (:data:`MJCF_NODES` and the seated posture) is not
+    among the last ``kept``; its actuation and human models are set from the config at
+    every :meth:`get`.
 
     A rollout starts from the plant's seated keyframe (state, time and warm-start reset)
-    and its closed loop is made anew, so consecutive runs on one plant (a study's
-    disturbance levels) can share its compiled model; building and compiling the MJCF
-    costs about as much as a 10 s rollout.
+    and its closed loop is made anew, so runs on one plant (a study's disturbance levels,
+    or its actuation levels for each of its subjects) can share its compiled model;
+    building and compiling the MJCF costs about as much as a 10 s rollout.
     """
 
-    def __init__(self) -> None:
-        self._key: str | None = None
-        self._physics: SitToStandPhysics | None = None
+    def __init__(self, kept: int = 4) -> None:
+        self.kept = kept
+        self._plants: OrderedDict[str, SitToStandPhysics] = OrderedDict()
 
     def get(self, cfg: Mapping, seated_deg: Mapping[str, float]) -> SitToStandPhysics:
         """The plant of ``cfg`` seated at ``seated_deg``."""
-        nodes = [cfg.get(node) for node in PLANT_NODES]
+        nodes = [cfg.get(node) for node in MJCF_NODES]
         plain = [
             OmegaConf.to_container(n, resolve=True) if OmegaConf.is_config(n) else n for n in nodes
         ]
         key = json.dumps([plain, dict(seated_deg)], sort_keys=True, default=str)
-        if key != self._key or self._physics is None:
-            self._physics = SitToStandPhysics.from_config(cfg["plant"], seated_deg, cfg)
-            self._key = key
-        return self._physics
+        if key in self._plants:
+            self._plants.move_to_end(key)
+        else:
+            self._plants[key] = SitToStandPhysics.from_config(cfg["plant"], seated_deg, cfg)
+            while len(self._plants) > self.kept:
+                self._plants.popitem(last=False)
+        physics = self._plants[key]
+        physics.actuation = Actuation.from_config(cfg.get("actuation"))
+        physics.human = HumanAssist.from_config(cfg.get("human"))
+        return physics
 
 
 def build_reference(cfg: Mapping) -> tuple[Reference, dict[str, Any]]:

@@ -55,7 +55,7 @@ from sts_repro.provenance import source_digest
 from sts_repro.reference.trajectory import Reference
 from sts_repro.report import uncertainty as study_report
 from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
-from sts_repro.runs.subject import LastPlant, build_reference, value_overrides
+from sts_repro.runs.subject import Plants, build_reference, value_overrides
 from sts_repro.task import SitToStandPhysics
 
 logger = logging.getLogger(__name__)
@@ -423,12 +423,12 @@ def run_cells(
     name: str,
     subject: Subject | None,
     references: dict[str, Reference],
-    last_plant: LastPlant,
+    plants: Plants,
     counts: dict[str, Any],
 ) -> None:
     """The cells of one level, controller and subject (one per TD3 seed) on the cell's
     config ``cfg``, skipping the finished ones; ``references`` caches a reference per
-    plant, ``last_plant`` the last compiled plant."""
+    plant, ``plants`` the compiled plants."""
     if name not in cfg.controllers:
         raise UncertaintyError(
             f"{_key('controllers')}: {name} is not in `controllers` after its overrides"
@@ -460,7 +460,7 @@ def run_cells(
             references[plant_key] = subject_reference(cfg)
         started = time.perf_counter()
         reference = references[plant_key]
-        physics = last_plant.get(cfg, reference.seated_posture_deg())
+        physics = plants.get(cfg, reference.seated_posture_deg())
         rows = run_cell(cfg, cell, controller_cfg, reference, stem, key, physics)
         counts["rollout_s"] += time.perf_counter() - started
         counts["run"] += 1
@@ -487,13 +487,13 @@ def run(cfg: DictConfig, base_overrides: Sequence[str] = ()) -> dict[str, Any]:
     axis, name = str(axis), str(name)
     configs = CellConfigs(base_overrides)
     references: dict[str, Reference] = {}
-    last_plant = LastPlant()
+    compiled = Plants()
     counts = {"run": 0, "skipped": 0, "no_policy": 0, "rollout_s": 0.0, "diverged": 0}
     plants = [(level, s) for level in levels[axis] for s in axis_subjects(ucfg, axis, level)]
     # One bar per job (a process of the launcher); disable=None: none off a terminal.
     for level, subject in tqdm(plants, desc=f"{axis} / {name}", unit="plant", disable=None):
         with configs.cell_config(level, subject, controllers[name]) as cfg_cell:
-            run_cells(cfg_cell, level, name, subject, references, last_plant, counts)
+            run_cells(cfg_cell, level, name, subject, references, compiled, counts)
     logger.info(
         "%s / %s: %d cells run (%.1f s of rollouts, %d diverged), %d already done",
         axis,
