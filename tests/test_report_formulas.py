@@ -321,3 +321,25 @@ def test_the_floor_ignores_the_seat_and_the_weld(physics):
     force = data.qfrc_bias - data.qfrc_passive
     dof = np.asarray(physics.dof_index)
     np.testing.assert_allclose(torque[0], 0.5 * force[dof].sum(axis=0), rtol=1e-7, atol=1e-7)
+
+
+def test_estimator_lines_say_when_a_run_never_leaves_the_seat():
+    import pandas as pd
+
+    from sts_repro.report.estimator import estimator_lines
+
+    table = pd.DataFrame(
+        {
+            "controller": ["mfac"] * 3,
+            "seed": pd.array([None] * 3, dtype="Int64"),
+            "joint": ["hip", "knee", "ankle"],
+            "torque_share": [float("nan")] * 3,
+            "active_share": [float("nan")] * 3,
+            "f_error_rms": [float("nan")] * 3,
+            "f_rms": [float("nan")] * 3,
+            "error_unit": ["deg"] * 3,
+        }
+    )
+    (line,) = estimator_lines(table)
+    assert line == "mfac: no tick after seat-off, nothing to measure."
+    assert "nan" not in line

@@ -128,6 +128,10 @@ def estimator_lines(table: pd.DataFrame) -> list[str]:
         seeds = group["seed"].dropna().nunique()
         over = f" (mean over {seeds} seeds)" if seeds > 1 else ""
         hip = means.loc["hip"]
+        if means["torque_share"].isna().all():
+            # A run shorter than the rise (e.g. make smoke's 1 s) has no tick after seat-off.
+            lines.append(f"{controller}{over}: no tick after seat-off, nothing to measure.")
+            continue
         others = ", ".join(f"{j} {100 * means.loc[j, 'torque_share']:.0f} %" for j in JOINTS[1:])
         unit = str(group["error_unit"].iloc[0])
         lines.append(
