@@ -343,3 +343,28 @@ def test_estimator_lines_say_when_a_run_never_leaves_the_seat():
     (line,) = estimator_lines(table)
     assert line == "mfac: no tick after seat-off, nothing to measure."
     assert "nan" not in line
+
+
+def test_the_report_takes_the_mean_over_a_recordings_rises():
+    import numpy as np
+    import pandas as pd
+
+    from sts_repro.report.rises import mean_over_rises
+    from sts_repro.report.tables import prepare_metrics
+
+    def row(rise, rmse, diverged, time_s):
+        return {
+            "controller": "pid", "rise": rise, "seed": None, "joint": "hip",
+            "rmse_deg": rmse, "mae_deg": rmse / 2, "peak_error_deg": 2 * rmse,
+            "rms_torque_nm": 10 * rmse, "peak_torque_nm": 20 * rmse,
+            "diverged": diverged, "diverged_time_s": time_s, "cop_outside_s": rmse,
+        }  # fmt: skip
+
+    two = prepare_metrics(pd.DataFrame([row(1, 1.0, False, None), row(2, 3.0, True, 4.5)]))
+    (mean,) = mean_over_rises(two).to_dict("records")
+    assert mean["rmse_deg"] == 2.0 and mean["peak_torque_nm"] == 40.0
+    assert mean["cop_outside_s"] == 2.0
+    assert bool(mean["diverged"]) and mean["diverged_time_s"] == 4.5
+    assert np.isnan(mean["rise"])
+    one = prepare_metrics(pd.DataFrame([row(1, 1.0, False, None)]))
+    assert mean_over_rises(one) is one

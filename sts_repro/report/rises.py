@@ -55,6 +55,27 @@ def over_rises(per_rise: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+def mean_over_rises(metrics: pd.DataFrame) -> pd.DataFrame:
+    """``metrics`` (prepared) with the rows of several recorded rises replaced by their
+    mean per controller, seed and joint: the rows the paper's tables take.
+
+    A metric is the mean over the rises, ``diverged`` whether any rise diverged,
+    ``diverged_time_s`` the earliest divergence. The confidence interval over the rises
+    is :func:`over_rises`'s (``table8.md`` of the evaluation). A frame of one reference
+    (no ``rise`` column, or one rise) is returned as it is.
+    """
+    if "rise" not in metrics.columns or metrics["rise"].dropna().nunique() < 2:
+        return metrics
+    keys = ["controller", "seed", "joint"]
+    averaged = {column: "mean" for column in metrics.columns if column in METRIC_COLUMNS}
+    averaged.update(diverged="any", diverged_time_s="min")
+    if "cop_outside_s" in metrics.columns:
+        averaged["cop_outside_s"] = "mean"
+    frame = metrics.groupby(keys, sort=False, dropna=False).agg(averaged).reset_index()
+    frame["rise"] = np.nan
+    return frame.loc[:, [c for c in metrics.columns if c in frame.columns]]
+
+
 def rises_table8_markdown(summary: pd.DataFrame, source: str) -> str:
     """Table 8's metrics (RMSE, peak error, RMS and peak torque per joint) as mean ± the
     95 % CI half-width over the rises of ``source``."""

@@ -39,6 +39,7 @@ from sts_repro.provenance import package_versions, read_stamps
 from sts_repro.reference.io import ReferenceDataError, load_reference, load_reference_meta
 from sts_repro.report import claims, figures, paper, ranking, stiffness, tables
 from sts_repro.report.recording import normalisation_section
+from sts_repro.report.rises import mean_over_rises
 from sts_repro.report.tables import ReportInputError
 from sts_repro.report.torque_floor import torque_floor
 from sts_repro.report.uncertainty import prepare_results, uncertainty_section
@@ -270,6 +271,7 @@ class ReportInputs:
     timings: list[dict]
     reference_path: Path
     floor: pd.DataFrame | None
+    metrics_by_rise: pd.DataFrame  # metrics.csv as written; ``metrics`` is its mean over rises
 
     @property
     def evaluation_dir(self) -> Path:
@@ -298,7 +300,10 @@ def read_inputs(cfg: DictConfig) -> ReportInputs:
         raise MissingArtifactError(
             f"{metrics_path}: required artifact not found (run `make evaluate`)"
         )
-    metrics = tables.prepare_metrics(read_csv(metrics_path), str(metrics_path))
+    metrics_by_rise = tables.prepare_metrics(read_csv(metrics_path), str(metrics_path))
+    # After `reference.opensim.rise=all` every rise has its rows; the paper's tables take
+    # their mean (the interval over the rises is the evaluation's table8.md).
+    metrics = mean_over_rises(metrics_by_rise)
     # The ablation ladder's rungs (evaluate's ablation.csv) join the claims' evidence:
     # C2 is decomposed along them. Table 8 and Table 9 keep the paper's five.
     ablation_path = evaluation_dir / "ablation.csv"
@@ -327,6 +332,7 @@ def read_inputs(cfg: DictConfig) -> ReportInputs:
         timings,
         reference_path,
         floor,
+        metrics_by_rise,
     )
 
 
@@ -484,7 +490,7 @@ def run(cfg: DictConfig) -> dict:
     sections.append(normalisation_section(cfg.recording, cfg.plant))
     sections.append(uncertainty_section(artifacts_dir / "uncertainty", report_dir))
     ranking_text, ranking_files = _ranking_section(
-        inputs.metrics,
+        inputs.metrics_by_rise,
         inputs.floor,
         inputs.runs,
         inputs.robustness,
