@@ -232,7 +232,9 @@ def test_the_evaluate_stage_writes_the_ladder_beside_an_unchanged_table8(artifac
     for suffix in (".png", ".pdf"):
         assert (out / "figures" / f"fig_estimator{suffix}").stat().st_size > 0
     lines = (out / "estimator.md").read_text()
-    assert "rbf_mfac_active: the estimate supplies" in lines
+    # 1 s ends before seat-off: every RBF controller's line says there is nothing to measure.
+    assert "- rbf_mfac_active: no tick after seat-off, nothing to measure." in lines
+    assert "nan" not in lines
     assert "pid" not in lines  # controllers without an RBF have no estimator line
 
 
