@@ -97,7 +97,9 @@ def rises_table8_markdown(summary: pd.DataFrame, source: str) -> str:
         f"**Table 8 over the {n} rises of {source}.** Mean ± the half-width of the "
         "Student-t 95 % confidence interval over the rises (n - 1 degrees of freedom); "
         "a seeded controller's value per rise is its seeds' mean. Per rise: "
-        "`table8_rises.csv`.\n\n" + markdown_table(header, rows, left=2)
+        "`table8_rises.csv`. The proposed controller runs the policies trained on the "
+        "default reference, not retrained on these rises: its rows test how they "
+        "generalise.\n\n" + markdown_table(header, rows, left=2)
     )
 
 

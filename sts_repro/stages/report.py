@@ -343,6 +343,14 @@ def _table8_section(inputs: ReportInputs, written: list, fig_paths: dict) -> str
     written += tables.write_table8(metrics, report_dir, floor)
     t8_markdown, _ = tables.table8(metrics, floor)
     section = "## Table 8 and Figs. 9-13: tracking and torque\n\n" + t8_markdown
+    rises = inputs.metrics_by_rise["rise"].dropna().nunique() if "rise" in metrics else 0
+    if metrics is not inputs.metrics_by_rise:
+        section += (
+            f"\n\nThe rows are the means over the {rises} rises of a recording (the "
+            "interval over the rises: the evaluation's `table8.md`). The proposed "
+            "controller runs the policies trained on the default reference, not retrained "
+            "on these rises: its rows test how they generalise."
+        )
     section += "\nLaTeX: [table8.tex](table8.tex).\n\n"
     if inputs.runs:
         fig_paths.update(figures.evaluation_figures(inputs.runs, figure_dir, metrics))
