@@ -11,6 +11,13 @@ control laws are numba kernels, which mutmut does not mutate (it skips decorated
 functions): their target's copy has the ``@numba.njit`` lines removed and runs with
 ``NUMBA_DISABLE_JIT=1``, so the kernels run as the plain Python they are written in.
 
+A target with a ``sample`` runs that many of its mutants, drawn with a fixed seed
+(:data:`SAMPLE_SEED`) from all it has, so that the whole run fits 30 min on two cores:
+the mutants are generated first (mutmut's own generation, :func:`generate_mutants`), the
+draw is written to ``artifacts/mutation/<target>/sample.json``, and mutmut runs those by
+name. Its score is then an estimate of the whole target's, given with its 95 % Wilson
+interval.
+
 ``artifacts/mutation/summary.md`` has, per source file, the mutants, killed, survived,
 timeouts, the ones judged equivalent in ``tests/mutation_equivalent.txt`` (one mutant
 name and a one-line reason per line) and the score ``(killed + timeout) / (mutants -
@@ -25,16 +32,18 @@ import ast
 import difflib
 import json
 import os
+import random
 import re
 import shutil
 import subprocess
 import sys
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fnmatch import fnmatch
 from pathlib import Path
 
+from scipy.stats import binomtest
 from tqdm import tqdm
 
 from sts_repro.artifacts import write_text
@@ -44,6 +53,8 @@ OUT_DIR = ROOT / "artifacts" / "mutation"
 EQUIVALENT_FILE = ROOT / "tests" / "mutation_equivalent.txt"
 COPIED = ("sts_repro", "pipelines", "tests", "conf")
 TARGET_SCORE = 0.9
+SAMPLE_SEED = 2026
+"""The seed of every sampled target's draw: the same mutants on every run of one tree."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +64,8 @@ class Target:
     ``functions`` are globs of mutmut's mangled names within a file (``x_name`` for a
     function, ``xǁClassǁmethod`` for a method); ``lines`` a regular expression: when set,
     only lines that match it are mutated; ``skip``: lines that match it are not mutated;
-    ``plain_python`` removes ``@numba.njit``; ``isolation`` is mutmut's
+    ``sample``: run this many of the counted mutants, drawn with :data:`SAMPLE_SEED`
+    (``None``: all); ``plain_python`` removes ``@numba.njit``; ``isolation`` is mutmut's
     ``process_isolation`` (``forkserver`` where the tests use torch, which a plain fork
     of the stats process can deadlock).
     """
@@ -64,6 +76,7 @@ class Target:
     functions: tuple[str, ...] = ("*",)
     lines: str | None = None
     skip: str | None = None
+    sample: int | None = None
     plain_python: bool = False
     isolation: str = "fork"
     pytest_args: tuple[str, ...] = field(default_factory=tuple)
@@ -328,6 +341,21 @@ TARGETS += (
     ),
 )
 
+# The targets sampled to fit `make mutation` in 30 min on two cores (the whole run of
+# every mutant of them took about 3,000 mutants of a few seconds each): the number of
+# their mutants that runs, drawn with SAMPLE_SEED. The other targets run all.
+SAMPLE_SIZES = {
+    "anthropometry": 150,
+    "ground": 120,
+    "rollout": 100,
+    "env_reward": 100,
+    "closed_loop_models": 120,
+    "reference": 150,
+    "uncertainty": 120,
+    "report_formulas": 120,
+}
+TARGETS = tuple(replace(t, sample=SAMPLE_SIZES.get(t.name)) for t in TARGETS)
+
 NJIT_LINE = re.compile(r"^\s*@numba\.njit\b.*\n", re.MULTILINE)
 SECTION = re.compile(r"^\[tool\.mutmut\]\n(?:(?!\[).*\n)*", re.MULTILINE)
 
@@ -382,10 +410,7 @@ def prepare(target: Target) -> Path:
     return work
 
 
-def run_target(target: Target, children: int | None = None) -> float:
-    """Run mutmut on ``target`` with ``children`` mutants at a time (default: one per
-    core); returns the wall time in seconds."""
-    work = prepare(target)
+def _environment(target: Target) -> dict[str, str]:
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     # One thread per mutant: a BLAS or OpenMP pool started in the stats process can hang
     # in a forked child (seen as timeouts of the plant's tests).
@@ -394,14 +419,65 @@ def run_target(target: Target, children: int | None = None) -> float:
     )
     if target.plain_python:
         env["NUMBA_DISABLE_JIT"] = "1"
+    return env
+
+
+# mutmut's own generation step (the first part of `mutmut run`), without running a test.
+_GENERATE = """
+import os, sys
+import mutmut.__main__ as m
+m.set_mutant_under_test("mutant_generation")
+os.makedirs("mutants", exist_ok=True)
+m.copy_src_dir(); m.copy_also_copy_files(); m.setup_source_paths()
+m.store_lines_covered_by_tests()
+m.create_mutants(int(sys.argv[1]))
+"""
+
+
+def generate_mutants(target: Target, work: Path, children: str) -> list[str]:
+    """Generate the mutants of ``target`` in ``work`` (mutmut's generation step: the later
+    ``mutmut run`` finds them unchanged) and return the names of those that count."""
+    code = subprocess.call(
+        [sys.executable, "-c", _GENERATE, children],
+        cwd=work,
+        env=_environment(target),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    if code != 0:
+        raise SystemExit(f"error: mutation: generating the mutants of {target.name} failed")
+    names = []
+    for source in target.sources:
+        meta = json.loads((work / "mutants" / f"{source}.meta").read_text())
+        names += [name for name in meta["exit_code_by_key"] if _counts(name, target)]
+    return sorted(names)
+
+
+def draw_sample(names: list[str], size: int) -> list[str]:
+    """``size`` of ``names`` drawn with :data:`SAMPLE_SEED` (all of them when fewer)."""
+    if size >= len(names):
+        return list(names)
+    return sorted(random.Random(SAMPLE_SEED).sample(sorted(names), size))
+
+
+def run_target(target: Target, children: int | None = None) -> float:
+    """Run mutmut on ``target`` with ``children`` mutants at a time (default: one per
+    core); returns the wall time in seconds."""
+    started = time.perf_counter()
+    work = prepare(target)
+    children = str(children or os.cpu_count() or 1)
     names = [f"{_module_of(s)}.{f}__mutmut_*" for s in target.sources for f in target.functions]
+    if target.sample is not None:
+        drawn = draw_sample(generate_mutants(target, work, children), target.sample)
+        write_text(work / "sample.json", json.dumps(drawn, indent=1) + "\n")
+        names = drawn
     mutmut = str(Path(sys.executable).with_name("mutmut"))
     # One mutant per core: each child runs its few test files in one process.
-    children = str(children or os.cpu_count() or 1)
     command = ["nice", "-n", "10", mutmut, "run", "--max-children", children, *names]
-    started = time.perf_counter()
     with open(work / "mutmut.log", "w") as log:
-        code = subprocess.call(command, cwd=work, env=env, stdout=log, stderr=subprocess.STDOUT)
+        code = subprocess.call(
+            command, cwd=work, env=_environment(target), stdout=log, stderr=subprocess.STDOUT
+        )
     wall_s = time.perf_counter() - started
     if code != 0:
         raise SystemExit(
@@ -434,16 +510,19 @@ def read_equivalent() -> dict[str, str]:
     return equivalent
 
 
-def results(target: Target) -> dict[str, dict[str, int]]:
-    """Exit code of every counted mutant, per source file, from mutmut's ``.meta`` files."""
+def results(target: Target) -> tuple[dict[str, dict[str, int]], int | None]:
+    """Exit code of every mutant run, per source file, from mutmut's ``.meta`` files, and
+    for a sampled target the number of mutants it was drawn from."""
     work = OUT_DIR / target.name
-    by_source = {}
+    sample_file = work / "sample.json"
+    drawn = set(json.loads(sample_file.read_text())) if sample_file.exists() else None
+    by_source, total = {}, 0
     for source in target.sources:
         meta = json.loads((work / "mutants" / f"{source}.meta").read_text())
-        by_source[source] = {
-            name: code for name, code in meta["exit_code_by_key"].items() if _counts(name, target)
-        }
-    return by_source
+        counted = {n: c for n, c in meta["exit_code_by_key"].items() if _counts(n, target)}
+        total += len(counted)
+        by_source[source] = {n: c for n, c in counted.items() if drawn is None or n in drawn}
+    return by_source, None if drawn is None else total
 
 
 def _function_sources(path: Path) -> dict[str, str]:
@@ -467,42 +546,98 @@ def _diff(functions: dict[str, str], mutant: str) -> str:
     return "\n".join(line for line in lines if line[:1] in "+-" and line[:3] not in ("+++", "---"))
 
 
+@dataclass
+class Tally:
+    """The mutants of one file or target by outcome; ``drawn_from``: the mutants a sample
+    was drawn from (``None``: all were run)."""
+
+    run: int = 0
+    killed: int = 0
+    timeout: int = 0
+    survived: int = 0
+    equivalent: int = 0
+    drawn_from: int | None = None
+
+    def add(self, codes: dict[str, int], equivalent: dict[str, str]) -> list[str]:
+        """Count ``codes`` (mutant name -> exit code); returns the survivors' names."""
+        alive = sorted(name for name, code in codes.items() if code in SURVIVED)
+        self.run += len(codes)
+        self.killed += sum(code in KILLED for code in codes.values())
+        self.timeout += sum(code in TIMEOUT for code in codes.values())
+        self.survived += len(alive)
+        self.equivalent += sum(name in equivalent for name in alive)
+        return alive
+
+    @property
+    def other(self) -> int:
+        return self.run - self.killed - self.timeout - self.survived
+
+    @property
+    def score(self) -> float:
+        denominator = self.run - self.equivalent
+        return (self.killed + self.timeout) / denominator if denominator else float("nan")
+
+    def interval(self) -> str:
+        """The score's 95 % Wilson interval when the mutants are a sample, else ``all``."""
+        denominator = self.run - self.equivalent
+        if self.drawn_from is None or not denominator:
+            return "all run"
+        ci = binomtest(self.killed + self.timeout, denominator).proportion_ci(method="wilson")
+        return f"{100 * ci.low:.1f}-{100 * ci.high:.1f} %"
+
+    def cells(self) -> str:
+        run = str(self.run) if self.drawn_from is None else f"{self.run} of {self.drawn_from}"
+        return (
+            f"{run} | {self.killed} | {self.survived} | {self.timeout} | {self.other} | "
+            f"{self.equivalent} | {100 * self.score:.1f} % | "
+            f"{'yes' if self.score >= TARGET_SCORE else 'NO'}"
+        )
+
+
 def summary(targets: tuple[Target, ...], walls: dict[str, float]) -> str:
     equivalent = read_equivalent()
-    rows, survivors = [], []
+    target_rows, file_rows, survivors = [], [], []
     for target in targets:
-        for source, codes in results(target).items():
-            killed = sum(code in KILLED for code in codes.values())
-            timeout = sum(code in TIMEOUT for code in codes.values())
-            alive = sorted(name for name, code in codes.items() if code in SURVIVED)
-            other = len(codes) - killed - timeout - len(alive)
-            equal = [name for name in alive if name in equivalent]
-            denominator = len(codes) - len(equal)
-            score = (killed + timeout) / denominator if denominator else float("nan")
-            rows.append(
-                f"| {target.name} | `{source}` | {len(codes)} | {killed} | {len(alive)} | "
-                f"{timeout} | {other} | {len(equal)} | {100 * score:.1f} % | "
-                f"{'yes' if score >= TARGET_SCORE else 'NO'} |"
-            )
+        by_source, drawn_from = results(target)
+        whole = Tally(drawn_from=drawn_from)
+        for source, codes in by_source.items():
+            tally = Tally()
+            alive = tally.add(codes, equivalent)
+            whole.add(codes, equivalent)
+            file_rows.append(f"| {target.name} | `{source}` | {tally.cells()} |")
             functions = _function_sources(OUT_DIR / target.name / "mutants" / source)
             for name in alive:
                 survivors.append((_diff(functions, name), name, equivalent.get(name)))
+        target_rows.append(
+            f"| {target.name} | {whole.cells()} | {whole.interval()} | "
+            f"{walls.get(target.name, 0.0):.0f} |"
+        )
+    header = (
+        "| mutants | killed | survived | timeout | other | equivalent | score "
+        f"| >= {100 * TARGET_SCORE:.0f} % |"
+    )
     lines = [
         "# Mutation testing (mutmut 3)",
         "",
         "Score = (killed + timeout) / (mutants - equivalent); survived counts mutants no",
         "selected test reached (mutmut's `no tests`) too; `other` are mutants mutmut could",
         "not check (suspicious, segfault, not checked). Equivalent mutants and their reasons:",
-        "`tests/mutation_equivalent.txt`.",
+        "`tests/mutation_equivalent.txt`. A target whose mutants read `n of N` ran a sample",
+        f"of n drawn with seed {SAMPLE_SEED} (`pipelines/mutation.py`, `Target.sample`); its",
+        "score estimates the whole target's, with its 95 % Wilson interval.",
         "",
-        "| target | file | mutants | killed | survived | timeout | other | equivalent | score "
-        f"| >= {100 * TARGET_SCORE:.0f} % |",
+        f"| target {header} 95 % interval | wall (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+        *target_rows,
+        "",
+        f"Total wall time {sum(walls.values()):.0f} s (`nice -n 10`, `--max-children` = the "
+        "cores), generating the mutants and mutmut's own test runs included.",
+        "",
+        "## Per file",
+        "",
+        f"| target | file {header}",
         "|---|---|---|---|---|---|---|---|---|---|",
-        *rows,
-        "",
-        "Wall time per target (s, `nice -n 10`, `--max-children` = the cores): "
-        + ", ".join(f"{name} {wall:.0f}" for name, wall in walls.items())
-        + f"; total {sum(walls.values()):.0f}.",
+        *file_rows,
         "",
         "## Surviving mutants",
         "",
