@@ -70,8 +70,32 @@ def test_the_governor_follows_a_co_load_that_comes_and_goes():
     machine.step_s[2] = 0.020  # and stops
     machine.run(governor, 20)
     assert governor.choices == [2, 1, 2]
-    # Each period: a block at 1, a block at 2, the rest at the faster (2, then 1, then 2).
-    assert machine.switches == [1, 2, 1, 2, 1, 2, 1]
+    # Each period: a block at the count in use, one at the other, the rest at the faster
+    # (2, then 1, then 2): one switch per probe that changes the count, none to come back.
+    assert machine.switches == [1, 2, 1, 2]
+
+
+def test_a_count_within_the_margin_does_not_replace_the_one_in_use():
+    machine = FakeMachine({1: 0.030, 2: 0.020})
+    governor = governor_on(machine)
+    machine.run(governor, 20)
+    machine.step_s[1] = 0.019  # one thread 5 % faster: noise of a short block at idle
+    machine.run(governor, 20)
+    assert governor.choices == [2, 2] and governor.margin == pytest.approx(0.10)
+    machine.step_s[1] = 0.017  # 15 % faster: beyond the margin
+    machine.run(governor, 20)
+    assert governor.choices == [2, 2, 1] and machine.threads == 1
+
+
+def test_the_count_in_use_is_timed_before_any_switch():
+    machine = FakeMachine({1: 0.030, 2: 0.020})
+    governor = governor_on(machine)
+    machine.run(governor, 20)
+    assert machine.switches == [1, 2]  # the first probe starts at counts[0]
+    machine.run(governor, 3)  # into the second probe's first block: still at 2
+    assert machine.switches == [1, 2] and governor.current == 2
+    machine.run(governor, 1)
+    assert machine.switches == [1, 2, 1]
 
 
 def test_a_slow_step_in_a_probe_does_not_decide_it():

@@ -40,6 +40,9 @@ IDLE_TARGET = 1.05
 """Idle, the thread choice's update at most this many times two fixed threads' (no slower;
 the 5 % is the spread of back-to-back idle runs)."""
 
+WARM_UP_UPDATES = 50
+"""Updates of the discarded probe before the measured ones."""
+
 BUSY_LOOP = (sys.executable, "-c", "while True: pass")
 """The co-load: one core's worth of pure-Python spinning ..."""
 
@@ -138,6 +141,10 @@ def co_load_benchmark(train_cfg: Mapping[str, Any], updates: int) -> dict[str, A
     choice = [int(n) for n in train_cfg["train"]["torch_threads"]]
     variants = [choice] + ([[n] for n in choice] if len(choice) > 1 else [])
     load = os.getloadavg()[0]
+    # Discarded: the process's first training pays one-time costs (torch's first
+    # allocations, the env's compiled kernels loaded from numba's cache) that would fall
+    # on whichever row ran first.
+    training_probe(train_cfg, min(updates, WARM_UP_UPDATES), choice)
     rows = []
     for threads in variants:  # each count's pair back to back: the ratio within a pair
         idle = training_probe(train_cfg, updates, threads)

@@ -82,7 +82,8 @@ def _co_load_lines(co_load: Mapping[str, Any] | None) -> list[str]:
         "",
         f"{co_load['updates']} updates of the group of seeds "
         f"{', '.join(str(s) for s in co_load['seeds'])} in the training loop "
-        "(`sts_repro.bench.co_load`, wall-clock), idle and right after beside one "
+        "(`sts_repro.bench.co_load`, wall-clock; after one discarded warm-up probe), "
+        "idle and right after beside one "
         "pure-Python busy loop at `nice -n 19` that the benchmark starts and stops; "
         f"1-min load average before the first run {co_load['load_average_1min']:.2f}. "
         "Threads `[1, 2]`: the training's choice (`train.torch_threads`), timed blocks of "

@@ -8,9 +8,19 @@ barrier for the other, which the scheduler has parked behind the other process, 
 of the update moves (the train stage ran 11x slower beside one single-threaded
 ``nice -n 19`` job). Neither count is right for every machine state, and the state
 changes while a run trains, so the run measures: every :data:`PROBE_EVERY_STEPS` agent
-steps that update, a short block of :data:`PROBE_STEPS` steps at each count of
-``train.torch_threads``, then the rest of the period at the count whose block was faster.
-A co-load that comes and goes is followed within a period.
+steps that update, a short block of :data:`PROBE_STEPS` steps at the count it runs at,
+then one at each other count of ``train.torch_threads``, then the rest of the period at
+the count whose block was faster. A co-load that comes and goes is followed within a
+period.
+
+Two rules keep noise from deciding. The count in use is timed first, before any switch:
+a block right after a switch to two threads starts their worker again, and its steps
+ran slower than two threads' steady ones. And another count replaces the one in use only
+when its block is faster by more than :data:`SWITCH_MARGIN`: on an idle machine one
+thread's 5-step blocks came within 20 % of two threads' and, without the margin, a
+five-seed ``make reproduce`` trained most of its run on one thread (one thread chosen at
+every probe after the first: 35.3 ms per update against 24.6 ms at two threads fixed).
+Beside a busy core the counts differ several times over, far beyond the margin.
 
 The count changes how fast an update runs, never what it computes: the training's
 policies and curves are the same bit for bit at 1 and 2 threads (tests/test_thread_governor.py
@@ -42,6 +52,10 @@ PROBE_STEPS = 5
 up to two slow ones (the switch waking a worker thread, an episode's end with its reset
 and checkpoint)."""
 
+SWITCH_MARGIN = 0.10
+"""Another count replaces the one in use when its block's median step is shorter by more
+than this fraction."""
+
 OMP_PAUSE_SOFT = 1
 """``omp_pause_soft`` of OpenMP 5.0's ``omp_pause_resource_all``."""
 
@@ -62,9 +76,11 @@ class ThreadGovernor:
     """Choose torch's thread count among ``counts`` from timed blocks of agent steps.
 
     Call :meth:`step` once after every agent step that updated. A period of
-    ``every_steps`` calls starts with one block of ``probe_steps`` calls at each count (in
-    ``counts`` order), then runs at the count whose block had the shortest median step
-    (the interval between calls; on a tie, the earlier count).
+    ``every_steps`` calls starts with one block of ``probe_steps`` calls at each count
+    (the count in use first, then the others in ``counts`` order), then runs at the count
+    whose block had the shortest median step (the interval between calls), unless that
+    is within ``margin`` of the count in use's, which is then kept. The first period
+    starts at ``counts[0]``.
 
     Parameters
     ----------
@@ -73,6 +89,7 @@ class ThreadGovernor:
     clock : seconds, monotonic (``time.perf_counter``; a fake clock in tests).
     set_threads : applies a count (:func:`use_torch_threads`).
     every_steps, probe_steps : the period and the block length, in calls of :meth:`step`.
+    margin : :data:`SWITCH_MARGIN`.
     """
 
     def __init__(
@@ -82,6 +99,7 @@ class ThreadGovernor:
         set_threads: Callable[[int], None] = use_torch_threads,
         every_steps: int = PROBE_EVERY_STEPS,
         probe_steps: int = PROBE_STEPS,
+        margin: float = SWITCH_MARGIN,
     ) -> None:
         if not counts or min(counts) < 1:
             raise ValueError(f"train.torch_threads={list(counts)}: need thread counts >= 1")
@@ -91,8 +109,9 @@ class ThreadGovernor:
                 f"of {probe_steps} (at least 3) steps"
             )
         self.counts, self.clock, self.set_threads = tuple(counts), clock, set_threads
-        self.every_steps, self.probe_steps = every_steps, probe_steps
+        self.every_steps, self.probe_steps, self.margin = every_steps, probe_steps, margin
         self.chosen = self.counts[0]
+        self._order = self.counts  # the counts of the probe under way, in their order
         self.steps_at = Counter()  # thread count -> agent steps run at it
         self.choices: list[int] = []  # the count chosen by each probe
         self._calls = 0
@@ -117,20 +136,30 @@ class ThreadGovernor:
         self._last = now
         if not probing:
             if position == self.every_steps - 1:  # the next step starts a probe
-                self._switch(self.counts[0])
+                others = [n for n in self.counts if n != self.current]
+                self._order = (self.current, *others)
             return
         if position % self.probe_steps == self.probe_steps - 1:  # a block ends
             self._block_times.append(statistics.median(self._intervals))
             self._intervals = []
             block = position // self.probe_steps
-            if block + 1 < len(self.counts):
-                self._switch(self.counts[block + 1])
+            if block + 1 < len(self._order):
+                self._switch(self._order[block + 1])
             else:
-                best = min(range(len(self.counts)), key=self._block_times.__getitem__)
-                self.chosen = self.counts[best]
-                self.choices.append(self.chosen)
-                self._block_times = []
-                self._switch(self.chosen)
+                self._choose()
+
+    def _choose(self) -> None:
+        """End a probe: keep the count in use (the first block's) unless another block was
+        faster by more than the margin."""
+        times = dict(zip(self._order, self._block_times, strict=True))
+        fastest = min(self._order, key=times.__getitem__)
+        kept = self._order[0]
+        if times[fastest] < (1.0 - self.margin) * times[kept]:
+            kept = fastest
+        self.chosen = kept
+        self.choices.append(kept)
+        self._block_times = []
+        self._switch(kept)
 
     def _switch(self, n_threads: int) -> None:
         if n_threads != self.current:
