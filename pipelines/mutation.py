@@ -495,7 +495,10 @@ SURVIVED = {0, 5, 33}
 
 
 def read_equivalent() -> dict[str, str]:
-    """``tests/mutation_equivalent.txt``: ``<mutant name> <reason>`` per line, ``#`` comments."""
+    """``tests/mutation_equivalent.txt``: ``<mutant name> <reason>`` per line, ``#`` comments.
+
+    A name ``<target>:<mutant name>`` holds for that target only: targets that mutate the
+    same file with different line filters give the same name to different mutants."""
     equivalent = {}
     if not EQUIVALENT_FILE.exists():
         return equivalent
@@ -594,10 +597,20 @@ class Tally:
         )
 
 
+def equivalent_for(target: Target, equivalent: dict[str, str]) -> dict[str, str]:
+    """The equivalent mutants of ``target``: the unqualified names and its own."""
+    prefix = f"{target.name}:"
+    own = {
+        name.removeprefix(prefix): r for name, r in equivalent.items() if name.startswith(prefix)
+    }
+    return {**{n: r for n, r in equivalent.items() if ":" not in n}, **own}
+
+
 def summary(targets: tuple[Target, ...], walls: dict[str, float]) -> str:
-    equivalent = read_equivalent()
+    every_equivalent = read_equivalent()
     target_rows, file_rows, survivors = [], [], []
     for target in targets:
+        equivalent = equivalent_for(target, every_equivalent)
         by_source, drawn_from = results(target)
         whole = Tally(drawn_from=drawn_from)
         for source, codes in by_source.items():

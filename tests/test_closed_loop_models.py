@@ -6,6 +6,7 @@ kernels are called directly (compiled, or as plain Python under mutation testing
 import math
 import re
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -342,3 +343,70 @@ def test_the_run_diverges_at_the_first_check_past_the_bound(physics):
     calm = _held_then_jumping(physics, 0.5 * bound)
     run = simulate(physics, JointPD(), calm, error_bound_rad=bound)
     assert not run.diverged and run.diverged_time_s is None and len(run.t) == len(calm)
+
+
+# ---------------------------------------------------------------------------- a whole tick
+
+
+class RecordingPD(JointPD):
+    """The joint PD, keeping the state and the torque of every call."""
+
+    def __init__(self):
+        super().__init__(kp=800.0, kd=40.0)
+        self.calls = []
+
+    def torque(self, time_s, q, qd, q_ref, qd_ref, qdd_ref):
+        tau = super().torque(time_s, q, qd, q_ref, qd_ref, qdd_ref)
+        self.calls.append((np.array(q), np.array(qd), np.array(tau)))
+        return tau
+
+
+def test_a_run_of_ideal_models_is_mujocos_own_step_with_the_controllers_torque(physics):
+    # Ideal sensing and actuation, a passive human: the controller sees the true joint
+    # state, its torque is the exoskeleton's actuator force, and the logged run is what
+    # MuJoCo's mj_step makes of the logged forces from the same start, bit for bit.
+    physics.reset_to_keyframe("seated")
+    q = np.array(physics.data.qpos[physics.qpos_index[0]])
+    trunk = float(physics.data.qpos[physics.trunk_qpos_index])
+    reference = constant_reference(q, 0.03, trunk_rad=trunk)
+    reference.q[5:] += np.deg2rad([3.0, -2.0, 1.5])  # a step to follow from tick 5
+    controller = RecordingPD()
+    run = simulate(physics, controller, reference, error_bound_rad=1.0)
+    n = len(run.t)
+    assert not run.diverged and n == len(reference) and len(controller.calls) == n - 1
+    qpos, qvel = run.qpos, run.qvel
+    for k, (q_seen, qd_seen, tau) in enumerate(controller.calls):
+        assert np.array_equal(q_seen, qpos[k][physics.qpos_index])
+        assert np.array_equal(qd_seen, qvel[k][physics.dof_index])
+        assert np.array_equal(run.torque[k + 1], tau)  # the force of the tick k -> k + 1
+    forces = np.column_stack([run.torque.reshape(n, 6), run.trunk_torque, run.arm_torque])
+    physics.reset_to_keyframe("seated")
+    m, d = physics.model.ptr, physics.data.ptr
+    for k in range(1, n):
+        d.ctrl[:] = forces[k]
+        mujoco.mj_step(m, d)
+        assert np.array_equal(d.qpos, qpos[k]) and np.array_equal(d.qvel, qvel[k])
+    assert np.abs(qpos[-1] - qpos[0]).max() > 1e-4  # the body moved: a test of something
+
+
+class ResettingPD(JointPD):
+    """The joint PD that, at its ``at``-th call, counts a MuJoCo bad-acceleration reset on
+    the plant's warning counter, as ``mj_checkAcc`` does when it resets the state."""
+
+    def __init__(self, data, at):
+        super().__init__()
+        self.warning, self.at, self.calls = data.warning[mujoco.mjtWarning.mjWARN_BADQACC], at, 0
+
+    def torque(self, time_s, q, qd, q_ref, qd_ref, qdd_ref):
+        self.calls += 1
+        if self.calls == self.at:
+            self.warning.number += 1
+        return super().torque(time_s, q, qd, q_ref, qd_ref, qdd_ref)
+
+
+def test_a_mujoco_reset_ends_the_run_as_diverged_at_the_next_check(physics):
+    reference = _held_then_jumping(physics, 0.0)  # held: within any bound
+    run = simulate(physics, ResettingPD(physics.data, at=14), reference, error_bound_rad=1.0)
+    assert run.diverged and run.diverged_time_s == pytest.approx(0.020, abs=1e-12)
+    run = simulate(physics, ResettingPD(physics.data, at=10**6), reference, error_bound_rad=1.0)
+    assert not run.diverged

@@ -31,15 +31,17 @@ def applied_per_tick(held_plant, disturbance, chunks=(TICKS,)):
     physics.reset_to_keyframe("seated")
     physics.data.qfrc_applied[:] = 0.0
     bad_qacc = physics.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-    resets = bad_qacc.number
+    bad_ctrl = physics.data.warning[mujoco.mjtWarning.mjWARN_BADCTRL]
+    resets, zeroed = bad_qacc.number, bad_ctrl.number
     loop = ClosedLoop(physics, JointPD(), reference, disturbance, record=False)
     rows = []
     for chunk in chunks:
         for _ in range(chunk):
             loop.run(1)
             rows.append(physics.data.qfrc_applied.copy())
-    # A NaN torque makes MuJoCo reset the state (and the applied force): none here.
-    assert loop.done and bad_qacc.number == resets
+    # A NaN torque makes MuJoCo zero the controls, a NaN force reset the state (and the
+    # applied force): neither here.
+    assert loop.done and bad_qacc.number == resets and bad_ctrl.number == zeroed
     return physics, np.array(rows)
 
 

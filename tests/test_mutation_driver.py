@@ -40,3 +40,16 @@ def test_a_sampled_score_carries_its_wilson_interval_and_fails_below_ninety() ->
     assert tally.interval() == f"{100 * expected.low:.1f}-{100 * expected.high:.1f} %"
     assert tally.cells().startswith("50 of 400 |")
     assert tally.cells().endswith("| 88.0 % | NO")
+
+
+def test_an_equivalent_named_for_a_target_holds_for_that_target_only() -> None:
+    from pipelines.mutation import TARGETS, equivalent_for
+
+    divergence = next(t for t in TARGETS if t.name == "divergence")
+    models = next(t for t in TARGETS if t.name == "closed_loop_models")
+    listed = {"m.x_f__mutmut_1": "any", "divergence:m.x_g__mutmut_12": "its own"}
+    assert equivalent_for(divergence, listed) == {
+        "m.x_f__mutmut_1": "any",
+        "m.x_g__mutmut_12": "its own",
+    }
+    assert equivalent_for(models, listed) == {"m.x_f__mutmut_1": "any"}

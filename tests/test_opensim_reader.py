@@ -196,3 +196,49 @@ def test_a_window_half_given_is_completed_by_detection(tmp_path):
         OpenSimSettings(path=path, start_s=0.05, end_s=1.0, seated="recorded"), processing
     )
     assert both == (0.05, 1.0)
+
+
+def test_the_rise_setting_reads_auto_all_and_a_number_from_one():
+    from sts_repro.reference.opensim import rise_number
+
+    assert rise_number(" AUTO ") == 1 and rise_number("all") is None
+    assert rise_number("2") == 2 and rise_number(3) == 3
+    for bad in ("0", "-1", "first", "1.5"):
+        with pytest.raises(ReferenceDataError, match=r"reference\.opensim\.rise="):
+            rise_number(bad)
+
+
+def test_the_seated_hold_blends_by_hand_with_its_own_velocity_and_acceleration():
+    # A recording that starts at 2 s (not 0) with a hip peak, the seat-off, at 2.8 s; the
+    # release lasts release_fraction x the recording's 2 s.
+    from sts_repro.reference.opensim import hold_seated_legs
+    from sts_repro.reference.processing import ProcessedKinematics
+
+    dt = 1e-3
+    t = 2.0 + np.arange(2001) * dt
+    w = 2.0
+    q = np.zeros((len(t), 4))
+    q[:, 0] = 1.2 * np.exp(-(((t - 2.8) / 0.3) ** 2))  # the hip, peak at 2.8 s
+    q[:, 1] = 1.5 - 0.4 * np.sin(w * (t - 2.0))  # the knee, from 1.5 rad
+    q[:, 2] = 0.2 + 0.1 * np.sin(w * (t - 2.0))
+    qd = np.zeros_like(q)
+    qdd = np.zeros_like(q)
+    qd[:, 1], qdd[:, 1] = -0.4 * w * np.cos(w * (t - 2.0)), 0.4 * w**2 * np.sin(w * (t - 2.0))
+    qd[:, 2], qdd[:, 2] = 0.1 * w * np.cos(w * (t - 2.0)), -0.1 * w**2 * np.sin(w * (t - 2.0))
+    held = hold_seated_legs(ProcessedKinematics(t, q, qd, qdd), 0.25)
+    knee = held.q[:, 1]
+    seat_off, released = t <= 2.8, t >= 2.8 + 0.25 * 2.0
+    assert np.allclose(knee[seat_off], 1.5, atol=1e-12)
+    assert np.allclose(knee[released], q[released, 1], atol=1e-12)
+    x = np.clip((t - 2.8) / 0.5, 0.0, 1.0)
+    s = 10 * x**3 - 15 * x**4 + 6 * x**5  # minimum jerk, by hand
+    assert np.allclose(knee, 1.5 + s * (q[:, 1] - 1.5), atol=1e-12)
+    # Its velocity and acceleration are the derivatives of its angle (central differences;
+    # the acceleration's kink at the release's start, where the jerk jumps, costs 0.05).
+    inner = slice(1, -1)
+    assert np.allclose(held.qd[inner, 1], np.gradient(knee, dt)[inner], atol=2e-4)
+    assert np.allclose(held.qdd[inner, 1], np.gradient(held.qd[:, 1], dt)[inner], atol=0.1)
+    assert np.abs(held.qdd[:, 1]).max() > 1.0  # the blend's acceleration is there to check
+    # The trunk keeps its angle to the world: it takes + d knee - d ankle.
+    change = (held.q[:, 1] - q[:, 1]) - (held.q[:, 2] - q[:, 2])
+    assert np.allclose(held.q[:, 3], q[:, 3] + change, atol=1e-12)

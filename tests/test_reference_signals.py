@@ -330,3 +330,25 @@ def test_bad_phase_rule_names_its_key(cfg, message):
 def test_phase_rule_defaults():
     assert PhaseRule.from_config({}) == PhaseRule(0.05, 0.5, 0.95)
     assert PhaseRule.from_config({"mid_fraction": 0.6}).mid_fraction == 0.6
+
+
+def test_an_unnamed_input_is_called_data_in_every_refusal():
+    from sts_repro.reference.processing import (
+        lowpass_zero_phase,
+        process_kinematics,
+        resample_window,
+        uniform_rate_hz,
+    )
+
+    t = np.arange(50) * 0.01
+    q = np.zeros((50, 3))
+    with pytest.raises(ReferenceDataError, match=r"^data: too short"):
+        lowpass_zero_phase(q[:3], 100.0, 6.0, 4)
+    with pytest.raises(ReferenceDataError, match=r"^data: time steps are not uniform"):
+        uniform_rate_hz(np.array([0.0, 0.01, 0.03, 0.04]))
+    with pytest.raises(ReferenceDataError, match=r"^data: rise window"):
+        resample_window(t, q, 0.2, 9.0, 1.0, 100.0)
+    uneven = t.copy()
+    uneven[10:] += 0.005
+    with pytest.raises(ReferenceDataError, match=r"^data: time steps are not uniform"):
+        process_kinematics(uneven, q, ProcessingSettings(), (0.0, 0.3))
