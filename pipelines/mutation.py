@@ -268,8 +268,10 @@ TARGETS += (
             "sts_repro/task/levels.py",
             "sts_repro/task/tick.py",
         ),
-        # The models tick by tick; the divergence runs are the target below's.
+        # The models tick by tick and whole ticks; the divergence runs are the target
+        # below's, and so are the divergence check's lines.
         ("tests/test_closed_loop_models.py", "-k", "not diverge"),
+        skip=r"DIVERGENCE_CHECK_TICKS|bad_qacc|bound",
         plain_python=True,
     ),
     Target(

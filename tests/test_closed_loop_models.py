@@ -12,6 +12,7 @@ import pytest
 
 from sts_repro.evaluation.rollout import simulate
 from sts_repro.model.anthropometry import PlantConfigError
+from sts_repro.task import ClosedLoop, Disturbance
 from sts_repro.task.actuation import Actuation
 from sts_repro.task.human import HumanAssist, _human_servo_gains
 from sts_repro.task.levels import _level, _whole_ticks
@@ -364,14 +365,16 @@ class RecordingPD(JointPD):
 def test_a_run_of_ideal_models_is_mujocos_own_step_with_the_controllers_torque(physics):
     # Ideal sensing and actuation, a passive human: the controller sees the true joint
     # state, its torque is the exoskeleton's actuator force, and the logged run is what
-    # MuJoCo's mj_step makes of the logged forces from the same start, bit for bit.
+    # MuJoCo's mj_step makes of the logged forces and the disturbance's window from the
+    # same start, bit for bit.
     physics.reset_to_keyframe("seated")
     q = np.array(physics.data.qpos[physics.qpos_index[0]])
     trunk = float(physics.data.qpos[physics.trunk_qpos_index])
     reference = constant_reference(q, 0.03, trunk_rad=trunk)
     reference.q[5:] += np.deg2rad([3.0, -2.0, 1.5])  # a step to follow from tick 5
     controller = RecordingPD()
-    run = simulate(physics, controller, reference, error_bound_rad=1.0)
+    knee_push = Disturbance("knee", 2.0, 0.010, 0.010)  # ticks 10-19, both legs
+    run = simulate(physics, controller, reference, knee_push, error_bound_rad=1.0)
     n = len(run.t)
     assert not run.diverged and n == len(reference) and len(controller.calls) == n - 1
     qpos, qvel = run.qpos, run.qvel
@@ -382,11 +385,19 @@ def test_a_run_of_ideal_models_is_mujocos_own_step_with_the_controllers_torque(p
     forces = np.column_stack([run.torque.reshape(n, 6), run.trunk_torque, run.arm_torque])
     physics.reset_to_keyframe("seated")
     m, d = physics.model.ptr, physics.data.ptr
+    knees = physics.dof_index[:, 1]
     for k in range(1, n):
         d.ctrl[:] = forces[k]
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[knees] = 2.0 if 10 <= k - 1 < 20 else 0.0  # over tick k - 1 -> k
         mujoco.mj_step(m, d)
         assert np.array_equal(d.qpos, qpos[k]) and np.array_equal(d.qvel, qvel[k])
     assert np.abs(qpos[-1] - qpos[0]).max() > 1e-4  # the body moved: a test of something
+    # Unrecorded (the study's and the training's runs), the same run ends in the same state.
+    physics.reset_to_keyframe("seated")
+    loop = ClosedLoop(physics, RecordingPD(), reference, knee_push, record=False)
+    loop.run(n - 1)
+    assert np.array_equal(physics.data.qpos, qpos[-1])
 
 
 class ResettingPD(JointPD):
@@ -410,3 +421,34 @@ def test_a_mujoco_reset_ends_the_run_as_diverged_at_the_next_check(physics):
     assert run.diverged and run.diverged_time_s == pytest.approx(0.020, abs=1e-12)
     run = simulate(physics, ResettingPD(physics.data, at=10**6), reference, error_bound_rad=1.0)
     assert not run.diverged
+
+
+def test_a_run_through_an_encoder_and_a_delay_sees_the_quantum_and_acts_late(physics):
+    # An encoder of 4096 counts a turn and a 2 ms delay through the whole tick: the
+    # controller sees whole counts within half a count of the true angle, and the torque
+    # over tick k is its command of tick k - 2 (none before).
+    physics.sensing = Sensing(counts_per_rev=4096)
+    physics.actuation = Actuation(delay_ms=2.0)
+    physics.reset_to_keyframe("seated")
+    q = np.array(physics.data.qpos[physics.qpos_index[0]])
+    trunk = float(physics.data.qpos[physics.trunk_qpos_index])
+    reference = constant_reference(q, 0.03, trunk_rad=trunk)
+    reference.q[5:] += np.deg2rad([3.0, -2.0, 1.5])
+    controller = RecordingPD()
+    run = simulate(physics, controller, reference, error_bound_rad=1.0)
+    quantum = 2 * math.pi / 4096
+    assert not run.diverged and len(controller.calls) == len(run.t) - 1
+    for k, (q_seen, _, _) in enumerate(controller.calls):
+        q_true = run.qpos[k][physics.qpos_index]
+        counts = q_seen / quantum
+        assert np.allclose(counts, np.round(counts), atol=1e-9)
+        assert np.all(np.abs(q_seen - q_true) <= quantum / 2 + 1e-12)
+        late = np.zeros((2, 3)) if k < 2 else controller.calls[k - 2][2]
+        assert np.allclose(run.torque[k + 1], late, rtol=0, atol=1e-12)
+    assert np.abs(controller.calls[-1][2]).max() > 1.0  # it commanded something
+
+
+def test_the_smallest_valid_levels_are_accepted(plant_cfg):
+    assert Sensing(counts_per_rev=1).counts_per_rev == 1
+    soft = {**plant_cfg, "trunk_servo": {"stiffness_nm_per_rad": 0.5, "damping_nms_per_rad": 0.0}}
+    assert _human_servo_gains(soft)[0].tolist() == [0.5, 0.0]
