@@ -27,7 +27,7 @@ bench:
   td3_seeds: [1, 3, 5]      # seeds in one agent group of the update benchmark
   env_episodes: 1
   co_load_updates: 300      # training probe (the train seeds' group) idle and beside a nice -n 19 busy loop, per thread choice; 0: skip
-  clock: thread             # thread (CPU time of the calling thread) | process (of every thread) | wall (elapsed)
+  clock: process            # process (CPU time of this process) | wall (elapsed)
 
 hydra:
   job:

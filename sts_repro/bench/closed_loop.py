@@ -52,7 +52,7 @@ def timed_simulate(
     scheduler: GainScheduler | None = None,
     error_bound_rad: float = np.deg2rad(30.0),
     control_timestep_s: float = 0.02,
-    clock: Callable[[], float] = time.thread_time,
+    clock: Callable[[], float] = time.process_time,
 ) -> tuple[float, Rollout]:
     """Physics steps per second of one :func:`simulate` episode, and its rollout."""
     t0 = clock()
@@ -69,7 +69,7 @@ def timed_simulate(
 
 
 def physics_replay_rate(
-    physics: SitToStandPhysics, rollout: Rollout, clock: Callable[[], float] = time.thread_time
+    physics: SitToStandPhysics, rollout: Rollout, clock: Callable[[], float] = time.process_time
 ) -> tuple[float, bool]:
     """Steps per second of a bare Python ``mj_step`` loop that replays ``rollout``'s torques
     from the seated keyframe, and whether it reproduced the rollout's ``qpos`` exactly."""
@@ -169,7 +169,7 @@ def closed_loop_benchmark(
 
 
 def _seconds_per_call(
-    fn: Callable[[int], Any], calls: int, clock: Callable[[], float] = time.thread_time
+    fn: Callable[[int], Any], calls: int, clock: Callable[[], float] = time.process_time
 ) -> float:
     t0 = clock()
     for k in range(calls):
@@ -183,7 +183,7 @@ def controller_tick_us(
     rollout: Rollout,
     reference: Reference,
     calls: int,
-    clock: Callable[[], float] = time.thread_time,
+    clock: Callable[[], float] = time.process_time,
 ) -> float:
     """Microseconds per ``controller.torque`` call on states of ``rollout``.
 
@@ -223,7 +223,7 @@ def scheduler_call_us(
     controller: Any,
     observation: Mapping,
     calls: int,
-    clock: Callable[[], float] = time.thread_time,
+    clock: Callable[[], float] = time.process_time,
 ) -> dict[str, float]:
     """Microseconds per gain-scheduler call (observation -> actor -> action) and per gain
     update of the controller (``gain_scale_from_action`` + ``set_gain_scale``), both once

@@ -72,14 +72,6 @@ def _training_target_lines(rows: list[Mapping[str, Any]]) -> list[str]:
     return lines + markdown_table(header, table).splitlines()
 
 
-_CLOCK_TEXT = {
-    "thread": "CPU time of the calling thread (`time.thread_time`: what the code costs, not "
-    "the waiting for a core that other processes hold, nor torch's spinning worker).",
-    "process": "CPU time of this process (`time.process_time`, every thread's).",
-    "wall": "wall-clock time.",
-}
-
-
 def _co_load_lines(co_load: Mapping[str, Any] | None) -> list[str]:
     """Training beside a busy core (:func:`sts_repro.bench.co_load.co_load_benchmark`)."""
     if not co_load:
@@ -148,7 +140,12 @@ def _header_lines(result: Mapping[str, Any]) -> list[str]:
         f"1-min load average at the start: {m.get('load_average_1min', float('nan')):.2f}. "
         "The machine is shared: figures are medians of "
         f"{s['repeats']} interleaved repeats, ratios taken within a repeat, and timed in "
-        + _CLOCK_TEXT[s.get("clock", "thread")],
+        + (
+            "CPU time of this process (`time.process_time`: what the code costs, not the "
+            "waiting for a core that other processes hold)."
+            if s.get("clock", "process") == "process"
+            else "wall-clock time."
+        ),
         "",
         "## Raw MuJoCo (`mj_step`, constant controls)",
         "",

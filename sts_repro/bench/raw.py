@@ -77,7 +77,7 @@ def raw_step_rate(
     n_steps: int,
     chunk: int,
     python_loop: bool,
-    clock: Callable[[], float] = time.thread_time,
+    clock: Callable[[], float] = time.process_time,
 ) -> tuple[float, float]:
     """Steps per second of ``mj_step`` with ``posture.ctrl`` held constant, and the mean
     number of contacts at the end of each chunk.

@@ -8,15 +8,10 @@ from dataclasses import dataclass
 from typing import Any
 
 CLOCKS: dict[str, Callable[[], float]] = {
-    "thread": time.thread_time,
     "process": time.process_time,
     "wall": time.perf_counter,
 }
-"""The timers a benchmark can use (``bench.clock``). ``thread`` is the default: the
-closed loop and MuJoCo run on the calling thread, and a process clock also counts
-torch's OpenMP worker, which the bench's ``OMP_WAIT_POLICY=ACTIVE`` keeps spinning once
-torch has run a parallel region (the raw rate beside the closed loops then read 48,508
-steps/s in process time against 99,201 measured before torch started)."""
+"""The timers a benchmark can use (``bench.clock``)."""
 
 
 class BenchError(ValueError):
@@ -44,9 +39,8 @@ class BenchSettings:
     env_episodes : episodes of the TD3 environment benchmark.
     co_load_updates : updates of each training probe beside a busy core and idle
         (:mod:`sts_repro.bench.co_load`; 0: not run).
-    clock : ``thread`` (CPU time of the calling thread: what the code costs, whatever
-        else the shared machine runs), ``process`` (of every thread of this process) or
-        ``wall`` (elapsed time).
+    clock : ``process`` (CPU time of this process: what the code costs, whatever else
+        the shared machine runs) or ``wall`` (elapsed time).
     """
 
     repeats: int
