@@ -87,3 +87,16 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(previous)
+
+
+POPULATION = {
+    "size": 30,
+    "seed": 7,
+    "log_height_mean": 0.516,
+    "log_height_sd": 0.059,
+    "log_mass_mean": 4.396,
+    "log_mass_sd": 0.262,
+    "log_correlation": 0.46,
+}
+"""A planted adult population (conf/population/nhanes.yaml's moments, another seed) for
+the population's tests."""

@@ -28,7 +28,7 @@ from sts_repro.model.population import (
     sample_population,
 )
 
-from .conftest import CONF_DIR
+from .conftest import CONF_DIR, POPULATION
 
 TOTAL_KG, HEIGHT_M = 75.0, 1.75
 EXO_KG = 0.3575 + 2 * (0.1823 + 0.0537 + 0.0682 + 0.4594 + 0.0682 + 0.3474 + 0.0682 + 0.3656)
@@ -329,15 +329,7 @@ def test_pelvis_heavier_or_longer_than_the_hat_is_refused(segments_cfg):
 
 # ---------------------------------------------------------------------------- population
 
-NHANES = {
-    "size": 4000,
-    "seed": 7,
-    "log_height_mean": 0.516,
-    "log_height_sd": 0.059,
-    "log_mass_mean": 4.396,
-    "log_mass_sd": 0.262,
-    "log_correlation": 0.46,
-}
+NHANES = {**POPULATION, "size": 4000}
 
 
 def test_population_has_its_log_normal_moments():

@@ -323,8 +323,9 @@ def test_the_human_servo_gains_from_the_plant(plant_cfg):
 
 
 def _held_then_jumping(physics, jump_rad, jump_tick=25, duration_s=0.05):
-    """A reference at the seated posture that jumps by ``jump_rad`` on every joint at
-    ``jump_tick``: the plant cannot follow a jump within a few ticks."""
+    """A reference at the seated posture that jumps by ``jump_rad`` (one value for every
+    joint, or one per joint) at ``jump_tick``: the plant cannot follow a jump within a few
+    ticks."""
     physics.reset_to_keyframe("seated")
     q = np.array(physics.data.qpos[physics.qpos_index[0]])
     trunk = float(physics.data.qpos[physics.trunk_qpos_index])
@@ -349,6 +350,10 @@ def test_the_run_diverges_at_the_first_check_past_the_bound(physics):
 # ---------------------------------------------------------------------------- a whole tick
 
 
+STEP_RAD = np.deg2rad([3.0, -2.0, 1.5])
+"""A step of the hip, knee and ankle references that the whole-tick runs follow."""
+
+
 class RecordingPD(JointPD):
     """The joint PD, keeping the state and the torque of every call."""
 
@@ -367,11 +372,7 @@ def test_a_run_of_ideal_models_is_mujocos_own_step_with_the_controllers_torque(p
     # state, its torque is the exoskeleton's actuator force, and the logged run is what
     # MuJoCo's mj_step makes of the logged forces and the disturbance's window from the
     # same start, bit for bit.
-    physics.reset_to_keyframe("seated")
-    q = np.array(physics.data.qpos[physics.qpos_index[0]])
-    trunk = float(physics.data.qpos[physics.trunk_qpos_index])
-    reference = constant_reference(q, 0.03, trunk_rad=trunk)
-    reference.q[5:] += np.deg2rad([3.0, -2.0, 1.5])  # a step to follow from tick 5
+    reference = _held_then_jumping(physics, STEP_RAD, jump_tick=5, duration_s=0.03)
     controller = RecordingPD()
     knee_push = Disturbance("knee", 2.0, 0.010, 0.010)  # ticks 10-19, both legs
     run = simulate(physics, controller, reference, knee_push, error_bound_rad=1.0)
@@ -429,11 +430,7 @@ def test_a_run_through_an_encoder_and_a_delay_sees_the_quantum_and_acts_late(phy
     # over tick k is its command of tick k - 2 (none before).
     physics.sensing = Sensing(counts_per_rev=4096)
     physics.actuation = Actuation(delay_ms=2.0)
-    physics.reset_to_keyframe("seated")
-    q = np.array(physics.data.qpos[physics.qpos_index[0]])
-    trunk = float(physics.data.qpos[physics.trunk_qpos_index])
-    reference = constant_reference(q, 0.03, trunk_rad=trunk)
-    reference.q[5:] += np.deg2rad([3.0, -2.0, 1.5])
+    reference = _held_then_jumping(physics, STEP_RAD, jump_tick=5, duration_s=0.03)
     controller = RecordingPD()
     run = simulate(physics, controller, reference, error_bound_rad=1.0)
     quantum = 2 * math.pi / 4096

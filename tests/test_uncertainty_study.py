@@ -19,17 +19,7 @@ from sts_repro.model.population import (
 from sts_repro.report import uncertainty as study_report
 from sts_repro.stages import uncertainty
 
-from .conftest import CONF_DIR, ROOT, compose_config
-
-POPULATION = {
-    "size": 30,
-    "seed": 7,
-    "log_height_mean": 0.516,
-    "log_height_sd": 0.059,
-    "log_mass_mean": 4.396,
-    "log_mass_sd": 0.262,
-    "log_correlation": 0.46,
-}
+from .conftest import CONF_DIR, POPULATION, ROOT, compose_config
 
 
 def test_population_is_reproducible_from_its_seed():
