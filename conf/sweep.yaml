@@ -1,6 +1,7 @@
 # Primary config of the disturbance sweep: `python -m pipelines.sweep --multirun`.
-# The grid below is the default; any of it can be overridden on the command line, e.g.
-#   make sweep ARGS="sweep.controller=pid,smc disturbance.magnitude_nm=0,12"
+# One job per controller and disturbed joint (the grid below); each job runs every
+# magnitude of sweep.magnitudes_nm on one compiled plant. Any of it can be overridden, e.g.
+#   make sweep ARGS="sweep.controller=pid,smc sweep.magnitudes_nm=[0,12]"
 #   make sweep ARGS="sweep.controller=pid controllers.pid.kp.hip=250"
 # The controllers are the evaluation's (`controllers`), so one override such as
 # controllers.pid.kp.hip=250 changes both stages.
@@ -23,11 +24,12 @@ defaults:
   - override hydra/launcher: joblib_per_core
 
 sweep:
-  controller: null          # the cell's controller, a key of `controllers` (the grid sweeps it)
-  # The grid's disturbances, as Hydra's sweeper reads them (comma-separated); a smaller grid:
-  # `make sweep ARGS="sweep.magnitudes_nm='0,12'"` (or, one run, `disturbance.magnitude_nm=0,12`).
+  controller: null          # the job's controller, a key of `controllers` (the grid sweeps it)
+  # The grid's disturbed joints, as Hydra's sweeper reads them (comma-separated), and the
+  # magnitudes every job runs (a list; it replaces disturbance.magnitude_nm). A smaller
+  # sweep: `make sweep ARGS="sweep.joints=knee sweep.magnitudes_nm=[0,12]"`.
   joints: hip,knee,ankle
-  magnitudes_nm: 0,3,6,9,12
+  magnitudes_nm: [0, 3, 6, 9, 12]
 
 hydra:
   job:
@@ -37,9 +39,10 @@ hydra:
     subdir: ${hydra.job.num}
   sweeper:
     params:
-      sweep.controller: pid,lqr,smc,mfac,proposed
+      # The proposed controller first: its jobs run five seeds, and the launcher's two
+      # workers take the jobs in this order, so the long ones do not come last.
+      sweep.controller: proposed,pid,lqr,smc,mfac
       disturbance.joint: ${sweep.joints}
-      disturbance.magnitude_nm: ${sweep.magnitudes_nm}
   callbacks:
     aggregate:
       _target_: pipelines.sweep.AggregateSweep

@@ -19,8 +19,10 @@ hydra:
     subdir: ${hydra.job.num}
   sweeper:
     params:
+      # Jobs launch in this order (axis, then controller), the longest first: the
+      # population axis, and the TD3 controllers with their five seeds each.
       uncertainty.axis: population,friction,sensing,actuation,human,disturbance
-      uncertainty.controller: pid,lqr,smc,smc_oracle,mfac,proposed,proposed_population
+      uncertainty.controller: proposed,proposed_population,pid,lqr,smc,smc_oracle,mfac
   callbacks:
     aggregate:
       _target_: pipelines.uncertainty.AggregateUncertainty

@@ -40,7 +40,7 @@ SMOKE_OVERRIDES: tuple[str, ...] = (
     "disturbance.start_s=0.5",
     "disturbance.duration_s=0.25",
     "sweep.joints='hip,knee'",
-    "sweep.magnitudes_nm='0,12'",
+    "sweep.magnitudes_nm=[0,12]",
     "uncertainty=smoke",
 )
 

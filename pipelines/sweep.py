@@ -1,6 +1,6 @@
 """`make sweep`: the 0-12 Nm disturbance sweep as a Hydra multirun (Table 10).
 
-Each job is one (controller, disturbed joint, magnitude) cell; when the multirun ends,
+Each job is one (controller, disturbed joint) and runs its magnitudes; when the multirun ends,
 the :class:`AggregateSweep` callback gathers the cells. The grid is
 ``hydra.sweeper.params`` in ``conf/sweep.yaml``; the launcher is joblib (2 workers).
 """
@@ -35,7 +35,7 @@ class AggregateSweep(Callback):
 @hydra.main(config_path="../conf", config_name="sweep", version_base=None)
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(1)
-    run_stage("sweep cell", sweep.run, cfg, f"{cfg.paths.sweep_dir}/cells_timing")
+    run_stage("sweep job", sweep.run, cfg, f"{cfg.paths.sweep_dir}/cells_timing")
 
 
 if __name__ == "__main__":

@@ -48,12 +48,11 @@ def test_a_user_controller_runs_through_every_stage(tmp_path, monkeypatch):
                 + ["logging.video.width=160", "logging.video.height=120"],
             )
         )
-        for magnitude in (0, 12):
-            cell = [paths, ADD, SHORT, "sweep.controller=byo", "disturbance.joint=knee"]
-            cell += [f"disturbance.magnitude_nm={magnitude}", "disturbance.start_s=0.1"]
-            cell += ["disturbance.duration_s=0.2"]
-            sweep_cfg = compose(config_name="sweep", overrides=[*cell, "logging.enabled=false"])
-            sweep.run(sweep_cfg)
+        job = [paths, ADD, SHORT, "sweep.controller=byo", "disturbance.joint=knee"]
+        job += ["sweep.magnitudes_nm=[0,12]", "disturbance.start_s=0.1"]
+        job += ["disturbance.duration_s=0.2"]
+        sweep_cfg = compose(config_name="sweep", overrides=[*job, "logging.enabled=false"])
+        sweep.run(sweep_cfg)
         swept = sweep.aggregate(sweep_cfg)
         study = [paths, ADD, SHORT, "uncertainty.axis=friction", "uncertainty.controller=byo"]
         study += [

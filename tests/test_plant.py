@@ -289,3 +289,25 @@ def test_the_centre_of_pressure_flags_a_run_that_tips_backwards(physics, joint_p
     heel = leaning.support.heel_x_m
     assert leaning.seconds_outside == pytest.approx(0.9, abs=0.011)
     assert np.all(leaning.x < heel) and np.all(leaning.fz > 0)  # pushing, behind the heels
+
+
+def test_the_kept_mjcf_text_is_the_builders_and_follows_every_value(plant_cfg):
+    """``model_xml`` keeps the text per distinct arguments: the builder's own text, and a
+    config changed in place (as a study's cells change theirs) gets its own."""
+    from sts_repro.model.builder import build_model, model_xml
+
+    seated = plant_cfg.postures_deg.seated
+    cfg = OmegaConf.create(OmegaConf.to_container(plant_cfg, resolve=True))
+    first = model_xml(cfg, seated)
+    assert first == build_model(cfg, seated).to_xml_string()
+    assert model_xml(cfg, seated) is first
+    cfg.subject.mass_kg = 80.0
+    heavier = model_xml(cfg, seated)
+    assert heavier != first
+    assert heavier == build_model(cfg, seated).to_xml_string()
+    friction = {
+        "coulomb_nm": {"hip": 1.0, "knee": 1.0, "ankle": 1.0},
+        "viscous_nms_per_rad": {"hip": 0.0, "knee": 0.0, "ankle": 0.0},
+    }
+    assert model_xml(cfg, seated, friction) != heavier
+    assert model_xml(cfg, {**seated, "knee": float(seated["knee"]) + 1.0}) != heavier

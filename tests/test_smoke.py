@@ -48,7 +48,7 @@ def test_every_stage_runs_at_the_smoke_budget(smoke_configs):
         assert list(cfg.controllers.proposed.scheduler.seeds) == [0], name
         assert cfg.disturbance.start_s + cfg.disturbance.duration_s <= 1, name
     sweep = smoke_configs["sweep"]
-    assert (sweep.sweep.joints, sweep.sweep.magnitudes_nm) == ("hip,knee", "0,12")
+    assert (sweep.sweep.joints, list(sweep.sweep.magnitudes_nm)) == ("hip,knee", [0, 12])
     study = smoke_configs["uncertainty"].uncertainty
     assert all(len(axis.levels) == 1 for axis in study.axes.values())
     assert set(study.axes) == {

@@ -26,7 +26,7 @@ def test_tiny_sweep_on_joblib(tmp_path):
         f"paths.artifacts_dir={tmp_path}",
         "sweep.controller=pid",
         "disturbance.joint=knee",
-        "disturbance.magnitude_nm=0,12",
+        "sweep.magnitudes_nm=[0,12]",
         "disturbance.start_s=0.5",
         "disturbance.duration_s=0.5",
         "evaluation.duration_s=1.5",
@@ -83,7 +83,7 @@ def test_a_gain_override_of_controllers_reaches_the_sweep_cell(tmp_path):
         f"paths.artifacts_dir={tmp_path}",
         "sweep.controller=pid",
         "disturbance.joint=hip",
-        "disturbance.magnitude_nm=12",
+        "sweep.magnitudes_nm=[12]",
         "disturbance.start_s=0.2",
         "disturbance.duration_s=0.3",
         "evaluation.duration_s=0.6",
@@ -99,3 +99,47 @@ def test_a_gain_override_of_controllers_reaches_the_sweep_cell(tmp_path):
         for cfg in (default, stiff)
     ]
     assert hip[1] < 0.26 * hip[0]  # measured: 0.0094 against 0.0567 deg (0.165 times)
+
+
+def test_a_job_runs_every_magnitude_on_one_compiled_plant(tmp_path, monkeypatch):
+    """One job is a controller and a disturbed joint: its magnitudes share one plant (the
+    disturbance is an applied torque), and each still gets its own cell."""
+    from sts_repro.stages import sweep
+    from sts_repro.stages.reference import run as reference_run
+    from sts_repro.task import SitToStandPhysics
+
+    overrides = [
+        f"paths.artifacts_dir={tmp_path}",
+        "sweep.controller=pid",
+        "disturbance.joint=ankle",
+        "sweep.magnitudes_nm=[0,6,12]",
+        "disturbance.start_s=0.2",
+        "disturbance.duration_s=0.2",
+        "evaluation.duration_s=0.5",
+        "logging.enabled=false",
+    ]
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        reference_run(
+            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
+        )
+        cfg = compose(config_name="sweep", overrides=overrides)
+    built = []
+    original = SitToStandPhysics.from_config.__func__
+    monkeypatch.setattr(
+        SitToStandPhysics,
+        "from_config",
+        classmethod(lambda cls, *a, **k: built.append(1) or original(cls, *a, **k)),
+    )
+    rows = sweep.run(cfg)["rows"]
+    assert len(built) == 1
+    assert sorted({r["magnitude_nm"] for r in rows}) == [0.0, 6.0, 12.0]
+    assert cfg.disturbance.magnitude_nm == 0.0  # the job's config is left as composed
+    cells = sorted(p.name for p in (tmp_path / "sweep" / "cells").glob("*.csv"))
+    assert cells == ["pid__ankle__0.csv", "pid__ankle__12.csv", "pid__ankle__6.csv"]
+    ankle = {r["magnitude_nm"]: r["rmse_deg"] for r in rows if r["joint"] == "ankle"}
+    assert ankle[12.0] > ankle[6.0] > ankle[0.0]
+    with pytest.raises(ValueError, match="sweep.magnitudes_nm: no magnitudes"):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            sweep.run(
+                compose(config_name="sweep", overrides=[*overrides, "sweep.magnitudes_nm=[]"])
+            )

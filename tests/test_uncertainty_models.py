@@ -137,7 +137,7 @@ def test_at_the_default_subject_the_nominal_model_is_the_plant():
     assert plant_of(stage_config("sensing=encoder_4096")).controller_model is not None
     assert plant_of(stage_config("friction=geared")).controller_model is not None
     root = build_model(cfg.plant, cfg.plant.postures_deg.seated)
-    nominal = SitToStandPhysics.nominal_model(root, cfg.plant, plant)
+    nominal = SitToStandPhysics.nominal_model(root.to_xml_string(), cfg.plant, plant)
     q, qd = set_moving_state(plant)
     model_m, model_b = nominal.model_dynamics(q, qd)
     plant_m, plant_b = plant.closed_loop_dynamics()

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from sts_repro.artifacts import write_json, write_text
 from sts_repro.bench.closed_loop import closed_loop_section, controller_cases
@@ -45,6 +46,7 @@ from sts_repro.bench.settings import BenchError, BenchSettings
 from sts_repro.bench.td3 import td3_benchmark, training_targets
 from sts_repro.reference.io import load_reference
 from sts_repro.reference.trajectory import Reference
+from sts_repro.rl.thread_governor import use_torch_threads
 from sts_repro.task import SitToStandPhysics
 
 logger = logging.getLogger(__name__)
@@ -96,12 +98,19 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
 
     # Raw physics at both postures (the seated one is measured again beside every closed
     # loop below; these standalone figures add the contact-free posture).
+    # torch on one thread, as the stages that simulate run it: the bench's
+    # OMP_WAIT_POLICY=ACTIVE (for the training probes below) would otherwise keep OpenMP's
+    # worker spinning on the other core from the proposed controller's first actor call,
+    # which the process clock counts (it halved every rate measured after it).
+    threads = torch.get_num_threads()
+    use_torch_threads(1)
     postures = {k: held_posture(physics, k, settings.settle_s) for k in ("seated", "standing")}
     result["raw"] = raw_benchmark(physics, postures, settings)
     cases = controller_cases(cfg, physics, train_cfg, settings)
     result["closed_loop"] = closed_loop_section(
         physics, reference, cases, postures["seated"], settings, error_bound, step_s
     )
+    torch.set_num_threads(threads)
     if settings.td3 and train_cfg is not None:
         result["td3"] = td3_benchmark(train_cfg, settings)
         if settings.co_load_updates > 0:

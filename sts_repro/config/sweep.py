@@ -21,7 +21,7 @@ from sts_repro.config.uncertainty_models import (
 class SweepConfig:
     controller: str | None  # a key of `controllers`; the grid sweeps it
     joints: str  # the grid's disturbed joints, comma-separated (hydra.sweeper.params)
-    magnitudes_nm: str  # the grid's magnitudes, comma-separated
+    magnitudes_nm: list[float]  # every job runs each of them (one job per controller x joint)
 
 
 @dataclass

@@ -20,11 +20,15 @@ straight along the torso. ``qpos0`` is the upright standing posture, arms hangin
 
 from __future__ import annotations
 
+import functools
+import json
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import mujoco
 import numpy as np
 from dm_control import mjcf
+from omegaconf import OmegaConf
 
 from sts_repro.joints import JOINTS, SIDE_SUFFIX, SIDES, joint_name
 from sts_repro.model.anthropometry import PlantConfigError, human_segments
@@ -169,6 +173,47 @@ def build_model(
     for key, posture in postures.items():
         root.keyframe.add("key", name=key, qpos=posture_qpos(physics.model.ptr, posture))
     return root
+
+
+MODEL_XML_KEPT = 512
+"""Distinct plants whose MJCF text :func:`model_xml` keeps (about 12 kB each): more than
+the uncertainty study's population axis builds (a plant, a nominal model and a reference
+plant per subject and level), so that its other controllers' jobs in the same launcher
+worker find them all."""
+
+
+def model_xml(plant_cfg: Mapping, seated_deg: Mapping, friction_cfg: Mapping | None = None) -> str:
+    """The MJCF text of :func:`build_model`, built once per distinct set of arguments.
+
+    Building the MJCF with dm_control costs about five times compiling its text (60 ms
+    against 12 ms): a study's cell needs the plant, its controllers' nominal model and the
+    plant its reference is balanced on, and a study's controllers run the same subjects
+    (a launcher's worker runs job after job in one process), so the text is kept for the
+    last :data:`MODEL_XML_KEPT` distinct plants, keyed by the
+    arguments' values in their order (config nodes resolved) and built from those values.
+    """
+    # Unsorted: the order of the config's entries is the order of the model's bodies.
+    key = json.dumps([_plain(plant_cfg), _plain(seated_deg), _plain(friction_cfg)])
+    return _model_xml(key)
+
+
+@functools.lru_cache(maxsize=MODEL_XML_KEPT)
+def _model_xml(key: str) -> str:
+    plant_cfg, seated_deg, friction_cfg = json.loads(key)
+    return build_model(plant_cfg, seated_deg, friction_cfg).to_xml_string()
+
+
+def _plain(node: Any) -> Any:
+    """``node`` as plain containers (config nodes resolved, numbers as floats)."""
+    if OmegaConf.is_config(node):
+        return OmegaConf.to_container(node, resolve=True)
+    if isinstance(node, Mapping):
+        return {str(k): _plain(v) for k, v in node.items()}
+    if isinstance(node, list | tuple):
+        return [_plain(v) for v in node]
+    if isinstance(node, np.generic):
+        return node.item()
+    return node
 
 
 def _new_root(timestep_s: float) -> mjcf.RootElement:

@@ -6,7 +6,7 @@ they are given.
 - :mod:`~sts_repro.stages.reference`: the 1 kHz reference and its check on the plant.
 - :mod:`~sts_repro.stages.train`: the TD3 gain scheduler, one seed per job.
 - :mod:`~sts_repro.stages.evaluate`: every controller on the plant (Tables 8, 9, Figs. 9-13).
-- :mod:`~sts_repro.stages.sweep`: one disturbance-sweep cell per job, and the aggregation
+- :mod:`~sts_repro.stages.sweep`: one controller x disturbed joint per job, and the aggregation
   into Table 10.
 - :mod:`~sts_repro.stages.report`: REPORT.md from the other stages' artifacts.
 """

@@ -1,10 +1,17 @@
-"""The disturbance sweep (paper Sec. 4.4, Table 10), one Hydra multirun job per cell.
+"""The disturbance sweep (paper Sec. 4.4, Table 10), one Hydra multirun job per
+controller and disturbed joint.
 
-Each job runs one controller (all trained seeds for the proposed one) with one
-disturbance (joint, magnitude) and writes its rows to ``<sweep_dir>/cells/<cell>.csv``
-and its runs, at :data:`SERIES_RATE_HZ`, to ``<sweep_dir>/cells/<cell>/<run>.npz``;
-:func:`aggregate` gathers the cells into ``robustness.csv``, Table 10 and the figure.
-The disturbance acts on the tracking of every joint, so each job reports all three.
+A job runs one controller (all trained seeds for the proposed one) under a disturbance of
+one joint at each magnitude of ``sweep.magnitudes_nm``, on one compiled plant (the
+disturbance is an applied torque, not part of the model), and writes each cell (joint,
+magnitude) to ``<sweep_dir>/cells/<cell>.csv`` and its runs, at :data:`SERIES_RATE_HZ`, to
+``<sweep_dir>/cells/<cell>/<run>.npz``; :func:`aggregate` gathers the cells into
+``robustness.csv``, Table 10 and the figure. The disturbance acts on the tracking of
+every joint, so each cell reports all three.
+
+One job per cell cost more in Hydra than in the closed loop: its config composed twice
+(0.31 s each: the sweeper checks every job's before launching any) and its plant built,
+against 0.1-0.3 s of rollouts.
 """
 
 from __future__ import annotations
@@ -21,10 +28,12 @@ from sts_repro.artifacts import write_csv
 from sts_repro.evaluation.metrics import ROBUSTNESS_COLUMNS, rollout_metrics
 from sts_repro.evaluation.rollout import Rollout
 from sts_repro.logging.sweep import write_sweep_recording
+from sts_repro.reference.trajectory import Reference
 from sts_repro.report.figures import sweep_figure
 from sts_repro.report.tables import write_table10
 from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
-from sts_repro.runs.subject import EvaluationError, load_stage_reference
+from sts_repro.runs.subject import EvaluationError, Plants, load_stage_reference, value_overrides
+from sts_repro.task import SitToStandPhysics
 
 logger = logging.getLogger(__name__)
 
@@ -42,7 +51,8 @@ def clear_cells(cfg: DictConfig) -> None:
 
 
 def run(cfg: DictConfig) -> dict:
-    """One sweep cell: ``cfg.controllers[cfg.sweep.controller]`` under ``cfg.disturbance``."""
+    """The cells of one job: ``cfg.controllers[cfg.sweep.controller]`` under a disturbance
+    of ``cfg.disturbance.joint`` at every magnitude of ``cfg.sweep.magnitudes_nm``."""
     key = cfg.sweep.controller
     if key is None or str(key) not in cfg.controllers:
         raise EvaluationError(
@@ -50,17 +60,37 @@ def run(cfg: DictConfig) -> dict:
         )
     if cfg.disturbance.joint is None:
         raise EvaluationError("disturbance.joint must be one of hip, knee, ankle")
-    disturbance = disturbance_from_config(cfg.disturbance)
+    magnitudes = [float(m) for m in cfg.sweep.magnitudes_nm]
+    if not magnitudes:
+        raise EvaluationError("sweep.magnitudes_nm: no magnitudes")
     controller_cfg = cfg.controllers[str(key)]
-    name = str(controller_cfg.name)
     missing = missing_policies(controller_cfg)
     if missing:
-        logger.info("%s: skipped, no trained policy (%s)", name, missing[0])
+        logger.info("%s: skipped, no trained policy (%s)", controller_cfg.name, missing[0])
         return {"rows": []}
     reference = load_stage_reference(cfg)
+    plants = Plants(kept=1)
+    rows = []
+    for magnitude in magnitudes:
+        with value_overrides(cfg, [f"disturbance.magnitude_nm={magnitude!r}"]):
+            physics = plants.get(cfg, reference.seated_posture_deg())
+            rows += run_cell(cfg, controller_cfg, reference, physics)
+    return {"rows": rows}
+
+
+def run_cell(
+    cfg: DictConfig,
+    controller_cfg: DictConfig,
+    reference: Reference,
+    physics: SitToStandPhysics,
+) -> list[dict]:
+    """One cell: the controller under ``cfg.disturbance`` on ``physics``; writes its CSV
+    and runs and returns its rows."""
+    disturbance = disturbance_from_config(cfg.disturbance)
+    name = str(controller_cfg.name)
     rows, runs = [], []
     stride = max(1, round(1.0 / (SERIES_RATE_HZ * reference.dt_s)))
-    for rollout in run_controller(cfg, controller_cfg, reference, disturbance):
+    for rollout in run_controller(cfg, controller_cfg, reference, disturbance, physics):
         runs.append(rollout.every(stride))
         for row in rollout_metrics(rollout):
             if row["joint"] == "average":
@@ -84,13 +114,9 @@ def run(cfg: DictConfig) -> dict:
     frame = pd.DataFrame(rows, columns=ROBUSTNESS_COLUMNS).astype({"seed": "Int64"})
     write_csv(cells_dir(cfg) / f"{cell}.csv", frame)
     logger.info(
-        "%s %s %g Nm: %d rows",
-        name,
-        disturbance.joint,
-        disturbance.magnitude_nm,
-        len(rows),
+        "%s %s %g Nm: %d rows", name, disturbance.joint, disturbance.magnitude_nm, len(rows)
     )
-    return {"rows": rows}
+    return rows
 
 
 def write_recording(cfg: DictConfig, cell_files: list[Path]) -> Path:

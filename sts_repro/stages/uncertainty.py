@@ -30,6 +30,7 @@ import json
 import logging
 import re
 import time
+from collections import OrderedDict
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
@@ -381,14 +382,37 @@ def cell_rows(rollout: Rollout, cell: Cell, cfg: DictConfig, key: str) -> pd.Dat
     return frame.astype({"seed": "Int64"})
 
 
+REFERENCES_KEPT = 256
+"""Subjects' references :func:`subject_reference` keeps: more than a population axis has
+(subjects x levels), for the next job of the same launcher worker."""
+
+_REFERENCES: OrderedDict[str, Reference] = OrderedDict()
+
+
 def subject_reference(cfg: DictConfig) -> Reference:
     """The reference of ``cfg.reference`` built on ``cfg.plant`` (the subject's), cut to
-    ``cfg.evaluation.duration_s``."""
-    reference, _ = build_reference(cfg)
+    ``cfg.evaluation.duration_s``.
+
+    Built once per distinct ``plant``, ``reference`` and ``evaluation`` node in a process
+    (the last :data:`REFERENCES_KEPT`): every controller's job runs the same subjects, and
+    a launcher's worker runs job after job.
+    """
+    # Unsorted keys: the plant's entries in their order are the model's bodies.
+    key = json.dumps(
+        [OmegaConf.to_container(cfg[n], resolve=True) for n in ("plant", "reference", "evaluation")]
+    )
+    if key in _REFERENCES:
+        _REFERENCES.move_to_end(key)
+        return _REFERENCES[key]
+    built, _ = build_reference(cfg)
     try:
-        return reference.head(cfg.evaluation.duration_s)
+        reference = built.head(cfg.evaluation.duration_s)
     except ValueError as error:
         raise UncertaintyError(f"evaluation.{error}") from None
+    _REFERENCES[key] = reference
+    while len(_REFERENCES) > REFERENCES_KEPT:
+        _REFERENCES.popitem(last=False)
+    return reference
 
 
 def run_cell(
@@ -422,13 +446,11 @@ def run_cells(
     level: Level,
     name: str,
     subject: Subject | None,
-    references: dict[str, Reference],
     plants: Plants,
     counts: dict[str, Any],
 ) -> None:
     """The cells of one level, controller and subject (one per TD3 seed) on the cell's
-    config ``cfg``, skipping the finished ones; ``references`` caches a reference per
-    plant, ``plants`` the compiled plants."""
+    config ``cfg``, skipping the finished ones; ``plants`` keeps the compiled plants."""
     if name not in cfg.controllers:
         raise UncertaintyError(
             f"{_key('controllers')}: {name} is not in `controllers` after its overrides"
@@ -449,17 +471,8 @@ def run_cells(
         if cell_done(stem, key):
             counts["skipped"] += 1
             continue
-        plant_key = json.dumps(
-            [
-                OmegaConf.to_container(cfg[node], resolve=True)
-                for node in ("plant", "reference", "evaluation")
-            ],
-            sort_keys=True,
-        )
-        if plant_key not in references:
-            references[plant_key] = subject_reference(cfg)
         started = time.perf_counter()
-        reference = references[plant_key]
+        reference = subject_reference(cfg)
         physics = plants.get(cfg, reference.seated_posture_deg())
         rows = run_cell(cfg, cell, controller_cfg, reference, stem, key, physics)
         counts["rollout_s"] += time.perf_counter() - started
@@ -486,14 +499,13 @@ def run(cfg: DictConfig, base_overrides: Sequence[str] = ()) -> dict[str, Any]:
         )
     axis, name = str(axis), str(name)
     configs = CellConfigs(base_overrides)
-    references: dict[str, Reference] = {}
     compiled = Plants()
     counts = {"run": 0, "skipped": 0, "no_policy": 0, "rollout_s": 0.0, "diverged": 0}
     plants = [(level, s) for level in levels[axis] for s in axis_subjects(ucfg, axis, level)]
     # One bar per job (a process of the launcher); disable=None: none off a terminal.
     for level, subject in tqdm(plants, desc=f"{axis} / {name}", unit="plant", disable=None):
         with configs.cell_config(level, subject, controllers[name]) as cfg_cell:
-            run_cells(cfg_cell, level, name, subject, references, compiled, counts)
+            run_cells(cfg_cell, level, name, subject, compiled, counts)
     logger.info(
         "%s / %s: %d cells run (%.1f s of rollouts, %d diverged), %d already done",
         axis,

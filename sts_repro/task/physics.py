@@ -14,12 +14,11 @@ from typing import TYPE_CHECKING
 import mujoco
 import numba
 import numpy as np
-from dm_control import mjcf
 from dm_control import mujoco as dm_mujoco
 
 from sts_repro.joints import ACTUATED_JOINTS
 from sts_repro.model.anthropometry import PlantConfigError
-from sts_repro.model.builder import HUMAN_HINGES, HUMAN_JOINTS, build_model, servo_name
+from sts_repro.model.builder import HUMAN_HINGES, HUMAN_JOINTS, model_xml, servo_name
 from sts_repro.task.actuation import Actuation
 from sts_repro.task.human import HumanAssist, _human_servo_gains
 from sts_repro.task.sensing import Sensing
@@ -132,9 +131,8 @@ class SitToStandPhysics(dm_mujoco.Physics):
             One line naming the key of a bad level.
         """
         groups = {} if uncertainty is None else uncertainty
-        root = build_model(plant_cfg, seated_deg, groups.get("friction"))
-        xml = root.to_xml_string()
-        physics = cls._compile(root, plant_cfg)
+        xml = model_xml(plant_cfg, seated_deg, groups.get("friction"))
+        physics = cls._compile(xml, plant_cfg)
         physics.sensing = Sensing.from_config(groups.get("sensing"))
         physics.actuation = Actuation.from_config(groups.get("actuation"))
         physics.human = HumanAssist.from_config(groups.get("human"))
@@ -148,9 +146,9 @@ class SitToStandPhysics(dm_mujoco.Physics):
                 "subject": person["subject"],
                 "segments": person["segments"],
             }
-            model_root = build_model(model_plant_cfg, seated_deg)
-            if not (model_root.to_xml_string() == xml and physics.sensing.ideal):
-                physics.controller_model = cls.nominal_model(model_root, model_plant_cfg, physics)
+            model = model_xml(model_plant_cfg, seated_deg)
+            if not (model == xml and physics.sensing.ideal):
+                physics.controller_model = cls.nominal_model(model, model_plant_cfg, physics)
             # Else the nominal model compiles to the plant's own MJCF and is read at the
             # true state: its M, bias and passive forces there are the plant's, which the
             # tick's mj_step1 has computed, so the plant stands in for it at no cost.
@@ -161,18 +159,19 @@ class SitToStandPhysics(dm_mujoco.Physics):
         return physics
 
     @classmethod
-    def _compile(cls, root: mjcf.RootElement, plant_cfg: Mapping) -> SitToStandPhysics:
-        """The physics of a built MJCF ``root`` (with the human's servos of ``plant_cfg``)."""
-        physics = cls.from_xml_string(root.to_xml_string(), assets=root.get_assets())
+    def _compile(cls, xml: str, plant_cfg: Mapping) -> SitToStandPhysics:
+        """The physics of the MJCF text ``xml`` (with the human's servos of ``plant_cfg``;
+        the model has no asset files)."""
+        physics = cls.from_xml_string(xml)
         physics.human_servo_gains = _human_servo_gains(plant_cfg)
         physics._index()
         return physics
 
     @classmethod
     def nominal_model(
-        cls, root: mjcf.RootElement, model_plant_cfg: Mapping, plant: SitToStandPhysics
+        cls, xml: str, model_plant_cfg: Mapping, plant: SitToStandPhysics
     ) -> SitToStandPhysics:
-        """A controller's model: ``root``, the MJCF that ``model_plant_cfg`` describes (the
+        """A controller's model: ``xml``, the MJCF text that ``model_plant_cfg`` describes (the
         nominal subject in the plant's exoskeleton, built by the same builder with no
         friction), compiled to its own MuJoCo model and data, following ``plant``
         (:meth:`model_dynamics`).
@@ -181,7 +180,7 @@ class SitToStandPhysics(dm_mujoco.Physics):
         and the passive forces only (:meth:`closed_loop_dynamics`), none of which they
         change.
         """
-        model = cls._compile(root, model_plant_cfg)
+        model = cls._compile(xml, model_plant_cfg)
         if (model.model.nq, model.model.nv) != (plant.model.nq, plant.model.nv):
             raise PlantConfigError("controller_model.plant: not the plant's joints")
         model.model.ptr.opt.disableflags |= _NO_CONSTRAINTS
