@@ -172,3 +172,24 @@ def compiled_block(controller: Any) -> tuple[Callable[..., int], tuple] | None:
             return None
         law = (*law, model)
     return block, law
+
+
+def block_entry(block: Any, state: tuple, law: tuple) -> tuple[Callable[..., int], tuple]:
+    """``block``'s compiled code for the types of its arguments, ``state`` = ``(head,
+    tail, ref_q, ref_qd, ref_qdd, q, qd)`` and ``law`` (compiled on first use), and the
+    law's arguments as that code takes them: ``entry(start, stop, *state, *law_args)``
+    runs the block for arguments of those types.
+
+    A call through numba's dispatcher resolves the types of a block's fifty-odd arguments
+    every time: 30 us, against 4 us for the compiled entry, and the proposed controller's
+    closed loop calls its block once per 20-tick agent step (1.3 us per tick of its 13).
+    The closed loop takes the entry at every reset, where it makes the arguments.
+    """
+    block(0, 0, *state, *law)  # no ticks: compiles the block for these types
+    types = [block.typeof_pyval(a) for a in (0, 0, *state)]
+    # A block's law is its own parameters, or one tuple (``*law``: RBF-MFAC's dozen).
+    for law_args in (law, (law,)):
+        overload = block.overloads.get(tuple(types + [block.typeof_pyval(a) for a in law_args]))
+        if overload is not None:
+            return overload.entry_point, law_args
+    raise RuntimeError(f"{block.__name__}: no compiled code for these arguments")

@@ -12,7 +12,7 @@ from sts_repro.controllers.base import Controller
 from sts_repro.joints import JOINTS, SIDES
 from sts_repro.model.anthropometry import PlantConfigError
 from sts_repro.task.actuation import Actuation
-from sts_repro.task.block import compiled_block
+from sts_repro.task.block import block_entry, compiled_block
 from sts_repro.task.disturbance import Disturbance
 from sts_repro.task.human import HumanAssist
 from sts_repro.task.levels import _whole_ticks
@@ -251,6 +251,11 @@ class ClosedLoop:
         self.controller.reset()
         self._block = compiled_block(self.controller)
         self._head, self._tail = self._tick_arrays()
+        if self._block is not None:
+            block, law = self._block
+            ref = self.reference
+            state = (self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd)
+            self._block = block_entry(block, state, law)
         if self.record:
             self._qpos[0] = self._d.qpos
             self._qvel[0] = self._d.qvel
@@ -279,9 +284,9 @@ class ClosedLoop:
         if self._block is None:
             reached = self._run_ticks(start, stop)
         else:
-            block, law = self._block
+            entry, law = self._block
             ref = self.reference
-            reached = block(
+            reached = entry(
                 start, stop, self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd, *law
             )
         self.tick = reached
