@@ -10,14 +10,20 @@ from hydra import compose, initialize_config_dir
 from .conftest import CONF_DIR, ROOT
 
 
-@pytest.mark.slow
-def test_tiny_sweep_on_joblib(tmp_path):
+def sweep_configs(tmp_path, *override_lists):
+    """The reference artifact in ``tmp_path``, and a sweep config per list of overrides."""
     from sts_repro.stages.reference import run as reference_run
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
         reference_run(
             compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
         )
+        return [compose(config_name="sweep", overrides=list(o)) for o in override_lists]
+
+
+@pytest.mark.slow
+def test_tiny_sweep_on_joblib(tmp_path):
+    sweep_configs(tmp_path)  # the reference artifact only
     command = [
         sys.executable,
         "-m",
@@ -54,21 +60,10 @@ def test_tiny_sweep_on_joblib(tmp_path):
 
 def test_sweep_refuses_a_window_outside_the_episode(tmp_path):
     from sts_repro.stages import sweep
-    from sts_repro.stages.reference import run as reference_run
 
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        reference_run(
-            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
-        )
-        cfg = compose(
-            config_name="sweep",
-            overrides=[
-                f"paths.artifacts_dir={tmp_path}",
-                "sweep.controller=pid",
-                "disturbance.joint=hip",
-                "evaluation.duration_s=2.0",
-            ],
-        )
+    overrides = [f"paths.artifacts_dir={tmp_path}", "sweep.controller=pid"]
+    overrides += ["disturbance.joint=hip", "evaluation.duration_s=2.0"]
+    (cfg,) = sweep_configs(tmp_path, overrides)
     with pytest.raises(ValueError, match="outside the 2.0 s episode"):
         sweep.run(cfg)
     assert not (tmp_path / "sweep").exists()
@@ -77,7 +72,6 @@ def test_sweep_refuses_a_window_outside_the_episode(tmp_path):
 def test_a_gain_override_of_controllers_reaches_the_sweep_cell(tmp_path):
     # The sweep's controllers are the evaluation's: controllers.pid.kp.hip changes the cell.
     from sts_repro.stages import sweep
-    from sts_repro.stages.reference import run as reference_run
 
     base = [
         f"paths.artifacts_dir={tmp_path}",
@@ -88,12 +82,7 @@ def test_a_gain_override_of_controllers_reaches_the_sweep_cell(tmp_path):
         "disturbance.duration_s=0.3",
         "evaluation.duration_s=0.6",
     ]
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        reference_run(
-            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
-        )
-        default = compose(config_name="sweep", overrides=base)
-        stiff = compose(config_name="sweep", overrides=[*base, "controllers.pid.kp.hip=2000"])
+    default, stiff = sweep_configs(tmp_path, base, [*base, "controllers.pid.kp.hip=2000"])
     hip = [
         next(r["peak_error_deg"] for r in sweep.run(cfg)["rows"] if r["joint"] == "hip")
         for cfg in (default, stiff)
@@ -105,7 +94,6 @@ def test_a_job_runs_every_magnitude_on_one_compiled_plant(tmp_path, monkeypatch)
     """One job is a controller and a disturbed joint: its magnitudes share one plant (the
     disturbance is an applied torque), and each still gets its own cell."""
     from sts_repro.stages import sweep
-    from sts_repro.stages.reference import run as reference_run
     from sts_repro.task import SitToStandPhysics
 
     overrides = [
@@ -118,11 +106,7 @@ def test_a_job_runs_every_magnitude_on_one_compiled_plant(tmp_path, monkeypatch)
         "evaluation.duration_s=0.5",
         "logging.enabled=false",
     ]
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        reference_run(
-            compose(config_name="reference", overrides=[f"paths.artifacts_dir={tmp_path}"])
-        )
-        cfg = compose(config_name="sweep", overrides=overrides)
+    cfg, empty = sweep_configs(tmp_path, overrides, [*overrides, "sweep.magnitudes_nm=[]"])
     built = []
     original = SitToStandPhysics.from_config.__func__
     monkeypatch.setattr(
@@ -139,7 +123,4 @@ def test_a_job_runs_every_magnitude_on_one_compiled_plant(tmp_path, monkeypatch)
     ankle = {r["magnitude_nm"]: r["rmse_deg"] for r in rows if r["joint"] == "ankle"}
     assert ankle[12.0] > ankle[6.0] > ankle[0.0]
     with pytest.raises(ValueError, match="sweep.magnitudes_nm: no magnitudes"):
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            sweep.run(
-                compose(config_name="sweep", overrides=[*overrides, "sweep.magnitudes_nm=[]"])
-            )
+        sweep.run(empty)
