@@ -16,6 +16,7 @@ against 0.1-0.3 s of rollouts.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import shutil
 from pathlib import Path
@@ -32,8 +33,8 @@ from sts_repro.reference.trajectory import Reference
 from sts_repro.report.figures import sweep_figure
 from sts_repro.report.tables import write_table10
 from sts_repro.runs.controller import disturbance_from_config, missing_policies, run_controller
-from sts_repro.runs.subject import EvaluationError, Plants, load_stage_reference, value_overrides
-from sts_repro.task import SitToStandPhysics
+from sts_repro.runs.subject import EvaluationError, load_stage_reference
+from sts_repro.task import Disturbance, SitToStandPhysics
 
 logger = logging.getLogger(__name__)
 
@@ -68,13 +69,13 @@ def run(cfg: DictConfig) -> dict:
     if missing:
         logger.info("%s: skipped, no trained policy (%s)", controller_cfg.name, missing[0])
         return {"rows": []}
+    window = disturbance_from_config(cfg.disturbance)
     reference = load_stage_reference(cfg)
-    plants = Plants(kept=1)
+    physics = SitToStandPhysics.from_config(cfg.plant, reference.seated_posture_deg(), cfg)
     rows = []
     for magnitude in magnitudes:
-        with value_overrides(cfg, [f"disturbance.magnitude_nm={magnitude!r}"]):
-            physics = plants.get(cfg, reference.seated_posture_deg())
-            rows += run_cell(cfg, controller_cfg, reference, physics)
+        disturbance = dataclasses.replace(window, magnitude_nm=magnitude)
+        rows += run_cell(cfg, controller_cfg, reference, physics, disturbance)
     return {"rows": rows}
 
 
@@ -83,10 +84,10 @@ def run_cell(
     controller_cfg: DictConfig,
     reference: Reference,
     physics: SitToStandPhysics,
+    disturbance: Disturbance,
 ) -> list[dict]:
-    """One cell: the controller under ``cfg.disturbance`` on ``physics``; writes its CSV
-    and runs and returns its rows."""
-    disturbance = disturbance_from_config(cfg.disturbance)
+    """One cell: the controller under ``disturbance`` on ``physics``; writes its CSV and
+    runs and returns its rows."""
     name = str(controller_cfg.name)
     rows, runs = [], []
     stride = max(1, round(1.0 / (SERIES_RATE_HZ * reference.dt_s)))
