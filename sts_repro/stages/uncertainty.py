@@ -30,7 +30,6 @@ import json
 import logging
 import re
 import time
-from collections import OrderedDict
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
@@ -386,7 +385,9 @@ REFERENCES_KEPT = 256
 """Subjects' references :func:`subject_reference` keeps: more than a population axis has
 (subjects x levels), for the next job of the same launcher worker."""
 
-_REFERENCES: OrderedDict[str, Reference] = OrderedDict()
+
+SUBJECT_REFERENCE_NODES = ("plant", "reference", "evaluation")
+"""The config nodes a subject's reference is built from."""
 
 
 def subject_reference(cfg: DictConfig) -> Reference:
@@ -394,25 +395,23 @@ def subject_reference(cfg: DictConfig) -> Reference:
     ``cfg.evaluation.duration_s``.
 
     Built once per distinct ``plant``, ``reference`` and ``evaluation`` node in a process
-    (the last :data:`REFERENCES_KEPT`): every controller's job runs the same subjects, and
-    a launcher's worker runs job after job.
+    (the last :data:`REFERENCES_KEPT`), from those nodes' resolved values, as
+    :func:`~sts_repro.model.builder.model_xml` keeps the plants' MJCF: every controller's
+    job runs the same subjects, and a launcher's worker runs job after job.
     """
     # Unsorted keys: the plant's entries in their order are the model's bodies.
-    key = json.dumps(
-        [OmegaConf.to_container(cfg[n], resolve=True) for n in ("plant", "reference", "evaluation")]
-    )
-    if key in _REFERENCES:
-        _REFERENCES.move_to_end(key)
-        return _REFERENCES[key]
-    built, _ = build_reference(cfg)
+    nodes = [OmegaConf.to_container(cfg[n], resolve=True) for n in SUBJECT_REFERENCE_NODES]
+    return _subject_reference(json.dumps(nodes))
+
+
+@functools.lru_cache(maxsize=REFERENCES_KEPT)
+def _subject_reference(key: str) -> Reference:
+    plant, reference, evaluation = json.loads(key)
+    built, _ = build_reference(OmegaConf.create({"plant": plant, "reference": reference}))
     try:
-        reference = built.head(cfg.evaluation.duration_s)
+        return built.head(evaluation["duration_s"])
     except ValueError as error:
         raise UncertaintyError(f"evaluation.{error}") from None
-    _REFERENCES[key] = reference
-    while len(_REFERENCES) > REFERENCES_KEPT:
-        _REFERENCES.popitem(last=False)
-    return reference
 
 
 def run_cell(
