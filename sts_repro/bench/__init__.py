@@ -102,15 +102,17 @@ def run(cfg: Mapping, train_cfg: Mapping | None = None) -> dict[str, Any]:
     # OMP_WAIT_POLICY=ACTIVE (for the training probes below) would otherwise keep OpenMP's
     # worker spinning on the other core from the proposed controller's first actor call,
     # which the process clock counts (it halved every rate measured after it).
-    threads = torch.get_num_threads()
+    previous_threads = torch.get_num_threads()
     use_torch_threads(1)
-    postures = {k: held_posture(physics, k, settings.settle_s) for k in ("seated", "standing")}
-    result["raw"] = raw_benchmark(physics, postures, settings)
-    cases = controller_cases(cfg, physics, train_cfg, settings)
-    result["closed_loop"] = closed_loop_section(
-        physics, reference, cases, postures["seated"], settings, error_bound, step_s
-    )
-    torch.set_num_threads(threads)
+    try:
+        postures = {k: held_posture(physics, k, settings.settle_s) for k in ("seated", "standing")}
+        result["raw"] = raw_benchmark(physics, postures, settings)
+        cases = controller_cases(cfg, physics, train_cfg, settings)
+        result["closed_loop"] = closed_loop_section(
+            physics, reference, cases, postures["seated"], settings, error_bound, step_s
+        )
+    finally:
+        torch.set_num_threads(previous_threads)
     if settings.td3 and train_cfg is not None:
         result["td3"] = td3_benchmark(train_cfg, settings)
         if settings.co_load_updates > 0:
