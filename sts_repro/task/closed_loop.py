@@ -249,10 +249,12 @@ class ClosedLoop:
             self._command[2][...] = 0.0  # nothing commanded before the episode
             self._command[3][...] = 0.0
         self.controller.reset()
-        self._block = compiled_block(self.controller)
         self._head, self._tail = self._tick_arrays()
-        if self._block is not None:
-            block, law = self._block
+        # The compiled block's entry and its law's arguments, or None: ticks from Python.
+        self._block = None
+        compiled = compiled_block(self.controller)
+        if compiled is not None:
+            block, law = compiled
             ref = self.reference
             state = (self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd)
             self._block = block_entry(block, state, law)
