@@ -193,7 +193,7 @@ def model_xml(plant_cfg: Mapping, seated_deg: Mapping, friction_cfg: Mapping | N
     arguments' values in their order (config nodes resolved) and built from those values.
     """
     # Unsorted: the order of the config's entries is the order of the model's bodies.
-    key = json.dumps([_plain(plant_cfg), _plain(seated_deg), _plain(friction_cfg)])
+    key = json.dumps([plant_cfg, seated_deg, friction_cfg], default=_json_value)
     return _model_xml(key)
 
 
@@ -203,17 +203,16 @@ def _model_xml(key: str) -> str:
     return build_model(plant_cfg, seated_deg, friction_cfg).to_xml_string()
 
 
-def _plain(node: Any) -> Any:
-    """``node`` as plain containers (config nodes resolved, numbers as floats)."""
+def _json_value(node: Any) -> Any:
+    """What ``json`` writes for a value it has no rule for: a config node's resolved
+    containers, a mapping's dict, a numpy scalar's Python number."""
     if OmegaConf.is_config(node):
         return OmegaConf.to_container(node, resolve=True)
     if isinstance(node, Mapping):
-        return {str(k): _plain(v) for k, v in node.items()}
-    if isinstance(node, list | tuple):
-        return [_plain(v) for v in node]
+        return dict(node)
     if isinstance(node, np.generic):
         return node.item()
-    return node
+    raise TypeError(f"not a plant config value: {type(node).__name__}")
 
 
 def _new_root(timestep_s: float) -> mjcf.RootElement:
