@@ -67,8 +67,9 @@ def _blocks(digest: str) -> dict[type, Callable[..., int]]:
     the tick reached (``stop``, or the tick at which the run diverged)."""
 
     @numba.njit(cache=True)
-    def pid_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, gains, clamp, error_sum):
+    def pid_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, *law):
         digest  # noqa: B018 (in the cache key)
+        gains, clamp, error_sum = law
         torque = np.empty((2, 3))
         for k in range(start, stop):
             if not _tick_head(head, k):
@@ -78,8 +79,9 @@ def _blocks(digest: str) -> dict[type, Callable[..., int]]:
         return stop
 
     @numba.njit(cache=True)
-    def lqr_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, gains):
+    def lqr_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, *law):
         digest  # noqa: B018
+        (gains,) = law
         torque = np.empty((2, 3))
         for k in range(start, stop):
             if not _tick_head(head, k):
@@ -89,8 +91,9 @@ def _blocks(digest: str) -> dict[type, Callable[..., int]]:
         return stop
 
     @numba.njit(cache=True)
-    def smc_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, gains, model):
+    def smc_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, *law):
         digest  # noqa: B018
+        gains, model = law
         torque, inertia, bias = np.empty((2, 3)), np.empty((3, 3)), np.empty(3)
         for k in range(start, stop):
             if not _tick_head(head, k):
@@ -122,8 +125,9 @@ def _blocks(digest: str) -> dict[type, Callable[..., int]]:
         return stop
 
     @numba.njit(cache=True)
-    def replay_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, recorded, calls):
+    def replay_block(start, stop, head, tail, ref_q, ref_qd, ref_qdd, q, qd, *law):
         digest  # noqa: B018
+        recorded, calls = law
         torque = np.empty((2, 3))
         for k in range(start, stop):
             if not _tick_head(head, k):
@@ -174,11 +178,11 @@ def compiled_block(controller: Any) -> tuple[Callable[..., int], tuple] | None:
     return block, law
 
 
-def block_entry(block: Any, state: tuple, law: tuple) -> tuple[Callable[..., int], tuple]:
+def block_entry(block: Any, state: tuple, law: tuple) -> Callable[..., int]:
     """``block``'s compiled code for the types of its arguments, ``state`` = ``(head,
-    tail, ref_q, ref_qd, ref_qdd, q, qd)`` and ``law`` (compiled on first use), and the
-    law's arguments as that code takes them: ``entry(start, stop, *state, *law_args)``
-    runs the block for arguments of those types.
+    tail, ref_q, ref_qd, ref_qdd, q, qd)`` and ``law`` (compiled on first use):
+    ``entry(start, stop, *state, law)`` runs the block for arguments of those types, the
+    law as the one tuple every block takes (``*law``).
 
     A call through numba's dispatcher resolves the types of a block's fifty-odd arguments
     every time: 30 us, against 4 us for the compiled entry, and the proposed controller's
@@ -186,10 +190,4 @@ def block_entry(block: Any, state: tuple, law: tuple) -> tuple[Callable[..., int
     The closed loop takes the entry at every reset, where it makes the arguments.
     """
     block(0, 0, *state, *law)  # no ticks: compiles the block for these types
-    types = [block.typeof_pyval(a) for a in (0, 0, *state)]
-    # A block's law is its own parameters, or one tuple (``*law``: RBF-MFAC's dozen).
-    for law_args in (law, (law,)):
-        overload = block.overloads.get(tuple(types + [block.typeof_pyval(a) for a in law_args]))
-        if overload is not None:
-            return overload.entry_point, law_args
-    raise RuntimeError(f"{block.__name__}: no compiled code for these arguments")
+    return block.overloads[tuple(block.typeof_pyval(a) for a in (0, 0, *state, law))].entry_point

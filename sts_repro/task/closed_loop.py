@@ -250,14 +250,14 @@ class ClosedLoop:
             self._command[3][...] = 0.0
         self.controller.reset()
         self._head, self._tail = self._tick_arrays()
-        # The compiled block's entry and its law's arguments, or None: ticks from Python.
+        # The compiled block's entry and its law (one tuple), or None: ticks from Python.
         self._block = None
         compiled = compiled_block(self.controller)
         if compiled is not None:
             block, law = compiled
             ref = self.reference
             state = (self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd)
-            self._block = block_entry(block, state, law)
+            self._block = (block_entry(block, state, law), law)
         if self.record:
             self._qpos[0] = self._d.qpos
             self._qvel[0] = self._d.qvel
@@ -289,7 +289,7 @@ class ClosedLoop:
             entry, law = self._block
             ref = self.reference
             reached = entry(
-                start, stop, self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd, *law
+                start, stop, self._head, self._tail, ref.q, ref.qd, ref.qdd, self._q, self._qd, law
             )
         self.tick = reached
         if reached < stop:
